@@ -1,0 +1,88 @@
+"""Per-env random streams for batched cores.
+
+Every env of a batch owns one ``np.random.Generator``. The batched cores need a few
+uniforms per env and per step; calling B generators one by one each step would cost
+more than the game itself, so each generator fills a block of uniforms at a time and
+the core reads from the blocks with array indexing. What env ``i`` reads depends only
+on its own generator and its own history of resets and steps, so a batch of B envs
+gives exactly the trajectories of B single envs (B = 1) seeded the same way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+class BatchUniforms:
+    """Uniform [0, 1) draws for a batch of envs, one generator per env.
+
+    Args:
+        generators: one ``np.random.Generator`` per env (length B). They are used as
+            they are (not copied): their state advances as blocks are read.
+        block: how many uniforms each generator draws at a time.
+    """
+
+    def __init__(self, generators: Sequence[np.random.Generator], block: int = 256) -> None:
+        if len(generators) == 0:
+            raise ValueError("BatchUniforms needs at least one generator")
+        for g in generators:
+            if not isinstance(g, np.random.Generator):
+                raise TypeError(f"expected np.random.Generator, got {type(g).__name__}")
+        if block < 1:
+            raise ValueError(f"block must be >= 1, got {block}")
+        self.generators = list(generators)
+        self.block = int(block)
+        self._buffer = np.empty((len(self.generators), self.block), dtype=np.float64)
+        for i, g in enumerate(self.generators):
+            self._buffer[i] = g.random(self.block)
+        self._position = np.zeros(len(self.generators), dtype=np.int64)
+
+    @property
+    def batch_size(self) -> int:
+        """B, the number of envs (and generators)."""
+        return len(self.generators)
+
+    def draw(self, count: int, rows: np.ndarray | None = None) -> np.ndarray:
+        """Return ``float64[len(rows), count]`` uniforms, ``count`` fresh ones per row.
+
+        Args:
+            count: uniforms per row, at most ``block``.
+            rows: int[R] env indices (default: every env, in order).
+        """
+        if count > self.block:
+            raise ValueError(f"count {count} exceeds the block size {self.block}")
+        if rows is None:
+            rows = np.arange(self.batch_size)
+        if rows.size == 0:
+            return np.empty((0, count), dtype=np.float64)
+        start = self._position[rows]
+        exhausted = rows[start + count > self.block]
+        # Refill only the rows that ran out: amortised, at most one Python call per
+        # env every block // count draws.
+        for i in exhausted:
+            self._buffer[i] = self.generators[i].random(self.block)
+            self._position[i] = 0
+        start = self._position[rows]
+        columns = start[:, None] + np.arange(count)
+        values = self._buffer[rows[:, None], columns]
+        self._position[rows] = start + count
+        return values
+
+    def choice(self, counts: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Return ``int64[len(rows)]``: for each row, an index uniform in ``[0, counts)``.
+
+        Args:
+            counts: int[R] number of options per row, each >= 1.
+            rows: int[R] env indices (default: every env).
+        """
+        u = self.draw(1, rows)[:, 0]
+        return np.minimum((u * counts).astype(np.int64), counts - 1)
+
+
+def generators_from_seeds(seeds: Sequence[int | None]) -> list[np.random.Generator]:
+    """One generator per seed, built the way Gymnasium and PettingZoo seed an env."""
+    from numpy.random import PCG64, SeedSequence
+
+    return [np.random.Generator(PCG64(SeedSequence(s))) for s in seeds]

@@ -1,0 +1,1 @@
+"""Adapters over :mod:`soc_envs.core`: PettingZoo parallel envs, their AEC views, flat Gymnasium views."""

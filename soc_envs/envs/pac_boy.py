@@ -1,0 +1,184 @@
+"""Pac-Boy's SoC model as a PettingZoo parallel env (documentation: :mod:`soc_envs.pac_boy_v0`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+from gymnasium import spaces
+
+from soc_envs import render
+from soc_envs.aggregators import PREFERENCES, VOTE, Aggregator, MajorityVote, Projection, SumQ, make_aggregator
+from soc_envs.core import pac_boy, pac_boy_soc
+from soc_envs.core import pac_boy_maze as maze
+from soc_envs.core._validate import check_choice
+from soc_envs.core.pac_boy import PacBoyConfig
+from soc_envs.envs.base import SoCParallelEnv, validate_agent
+
+FRUIT_AGENTS = [f"fruit_{i}" for i in range(maze.NUM_FRUITS)]
+GHOST_AGENTS = [f"ghost_{j}" for j in range(maze.NUM_GHOSTS)]
+OBS_TYPES = ("index", "one_hot")
+ACTION_TYPES = ("vote", "q_values")
+
+
+class PacBoyEnv(SoCParallelEnv):
+    """Pac-Boy with one agent per fruit cell and one per ghost, B = 1 on the batched core.
+
+    Args:
+        obs_type: "index" (Discrete / MultiDiscrete local states) or "one_hot".
+        action_type: "vote" (Discrete(4) flat actions) or "q_values" (Box(4)
+            preferences); None: "vote", or what ``aggregator`` takes.
+        aggregator: name or instance; default majority vote for votes, sum for Q-values.
+        fruit_probability, fruit_reward, ghost_reward: see
+            :class:`soc_envs.core.pac_boy.PacBoyConfig`.
+        max_cycles: truncation in steps (default 300, the paper's).
+        render_mode: None, "human", "rgb_array" or "ansi".
+    """
+
+    metadata = {**SoCParallelEnv.metadata, "name": "pac_boy_v0", "render_fps": 8}
+
+    def __init__(
+        self,
+        obs_type: str = "index",
+        action_type: str | None = None,
+        aggregator: str | Aggregator | None = None,
+        fruit_probability: float = 0.5,
+        fruit_reward: float = 1.0,
+        ghost_reward: float = -10.0,
+        max_cycles: int = 300,
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__(render_mode)
+        self.obs_type = check_choice("obs_type", obs_type, OBS_TYPES)
+        self.aggregator = _resolve_aggregator(action_type, aggregator)
+        self.action_type = "vote" if self.aggregator.input_kind != PREFERENCES else "q_values"
+        self.config = PacBoyConfig(
+            fruit_probability=fruit_probability,
+            max_steps=max_cycles,
+            fruit_reward=fruit_reward,
+            ghost_reward=ghost_reward,
+        )
+        self.possible_agents = FRUIT_AGENTS + GHOST_AGENTS
+        self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.metadata = {**self.metadata, "num_flat_actions": maze.NUM_ACTIONS}
+        self._state: pac_boy.PacBoyState | None = None
+        self.state_space = spaces.Box(0, 1, shape=(4, maze.HEIGHT, maze.WIDTH), dtype=np.uint8)
+
+    @property
+    def max_cycles(self) -> int:
+        """Truncation in steps; settable, as ``parallel_api_test`` does."""
+        return self.config.max_steps
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        self.config = dataclasses.replace(self.config, max_steps=value)
+
+    @functools.cache  # noqa: B019 - spaces must be the same object per agent
+    def observation_space(self, agent: str) -> spaces.Space:
+        """Fruit agents: Pac-Boy's cell; ghost agents: (Pac-Boy cell, ghost cell)."""
+        validate_agent(self, agent)
+        is_ghost = self._agent_index[agent] >= pac_boy_soc.FIRST_GHOST
+        if self.obs_type == "index":
+            if is_ghost:
+                return spaces.MultiDiscrete([maze.NUM_CELLS, maze.NUM_CELLS])
+            return spaces.Discrete(maze.NUM_CELLS)
+        size = pac_boy_soc.GHOST_STATES if is_ghost else maze.NUM_CELLS
+        return spaces.Box(0, 1, shape=(size,), dtype=np.uint8)
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent: str) -> spaces.Space:
+        """Discrete(4) votes or Box(4) float32 Q-values, as the aggregator takes."""
+        validate_agent(self, agent)
+        if isinstance(self.aggregator, Projection):
+            return spaces.Discrete(maze.NUM_ACTIONS)
+        return self.aggregator.agent_action_space(maze.NUM_ACTIONS)
+
+    def state(self) -> np.ndarray:
+        """uint8[4, 11, 11]: the global state as the 4-channel binary image."""
+        if self._state is None:
+            raise ValueError("state() called before reset()")
+        return pac_boy.image(self._state)[0]
+
+    @property
+    def state_arrays(self) -> pac_boy.PacBoyState:
+        """The core state (B = 1); a copy."""
+        if self._state is None:
+            raise ValueError("no state before reset()")
+        return self._state.copy()
+
+    def _observations(self, agents: list[str]) -> dict[str, np.ndarray]:
+        pac = int(self._state.pacboy[0])
+        ghost_index = pac_boy_soc.ghost_state_index(self._state)[0]
+        out = {}
+        for agent in agents:
+            i = self._agent_index[agent]
+            if i < pac_boy_soc.FIRST_GHOST:
+                if self.obs_type == "index":
+                    out[agent] = np.array(pac, dtype=np.int64)
+                else:
+                    out[agent] = np.zeros(maze.NUM_CELLS, dtype=np.uint8)
+                    out[agent][pac] = 1
+            else:
+                g = i - pac_boy_soc.FIRST_GHOST
+                if self.obs_type == "index":
+                    out[agent] = np.array([pac, self._state.ghosts[0, g]], dtype=np.int64)
+                else:
+                    out[agent] = np.zeros(pac_boy_soc.GHOST_STATES, dtype=np.uint8)
+                    out[agent][ghost_index[g]] = 1
+        return out
+
+    def _live_agents(self) -> list[str]:
+        active = pac_boy_soc.active(self._state)[0]
+        return [a for a, live in zip(self.possible_agents, active, strict=True) if live]
+
+    def _core_reset(self) -> tuple[dict, dict]:
+        self._state = pac_boy.reset(self.config, self._uniforms)
+        self.agents = self._live_agents()
+        return self._observations(self.agents), {a: {} for a in self.agents}
+
+    def _core_step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
+        active = pac_boy_soc.active(self._state)
+        if self.action_type == "vote":
+            outputs = np.zeros((1, pac_boy_soc.NUM_AGENTS), dtype=np.int64)
+        else:
+            outputs = np.zeros((1, pac_boy_soc.NUM_AGENTS, maze.NUM_ACTIONS), dtype=np.float32)
+        for agent, action in actions.items():
+            outputs[0, self._agent_index[agent]] = action
+        flat = self.aggregator(outputs, active, maze.NUM_ACTIONS, self._aggregator_uniforms)
+        outcome = pac_boy.step(self.config, self._state, flat, self._uniforms)
+        self._state = outcome.state
+        agent_rewards = pac_boy_soc.agent_rewards(self.config, outcome)[0]
+        acted = self.agents
+        ended = bool(outcome.terminated[0]) or bool(outcome.truncated[0])
+        eaten = int(outcome.eaten[0])
+        rewards = {a: float(agent_rewards[self._agent_index[a]]) for a in acted}
+        terminations = dict.fromkeys(acted, bool(outcome.terminated[0]))
+        if eaten >= 0:
+            terminations[FRUIT_AGENTS[eaten]] = True
+        truncations = dict.fromkeys(acted, bool(outcome.truncated[0]))
+        info = {"flat_action": int(flat[0]), "flat_reward": float(outcome.reward[0])}
+        infos = {a: dict(info) for a in acted}
+        observations = self._observations(acted)
+        self.agents = [] if ended else self._live_agents()
+        return observations, rewards, terminations, truncations, infos
+
+    def _rgb(self) -> np.ndarray:
+        return render.pac_boy_rgb(self._state)
+
+    def _ansi(self) -> str:
+        return render.pac_boy_ansi(self._state)
+
+
+def _resolve_aggregator(action_type: str | None, aggregator: str | Aggregator | None) -> Aggregator:
+    if action_type is not None:
+        check_choice("action_type", action_type, ACTION_TYPES)
+    if aggregator is None:
+        return SumQ() if action_type == "q_values" else MajorityVote()
+    agg = make_aggregator(aggregator)
+    if agg.input_kind not in (VOTE, PREFERENCES) and not isinstance(agg, Projection):
+        raise ValueError(f"{agg!r} combines partial actions; Pac-Boy's agents each give a whole flat action")
+    takes_votes = agg.input_kind != PREFERENCES
+    if action_type is not None and takes_votes != (action_type == "vote"):
+        raise ValueError(f"action_type={action_type!r} does not match aggregator {agg!r}, which takes {agg.input_kind}")
+    return agg
