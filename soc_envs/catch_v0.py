@@ -17,6 +17,7 @@ low_0 action           ``Discrete(3)`` flat action (passed through by the defaul
 high_0 reward          flat reward (+1 catch, -1 miss), minus ``comm_penalty`` at each decision step with a non-silent message
 low_0 reward           flat reward + ``comm_reward`` when the flat action equals the message it saw
 Episode end            both agents terminate when the ball reaches the bottom row (step N - 1); ``max_cycles`` truncates
+State                  ``state()``: the screen, ``uint8[1, N, N]`` (``state_space``)
 Discounts (metadata)   ``metadata["discounts"] == {"high_0": 0.99, "low_0": 0.65}`` (``high_gamma``, ``low_gamma``)
 =====================  =====================================================================
 

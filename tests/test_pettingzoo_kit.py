@@ -75,9 +75,9 @@ def test_max_cycles_pac_boy_with_every_fruit():
     max_cycles_test(full)
 
 
-@pytest.mark.parametrize("config", PAC_BOY_CONFIGS)
-def test_state(config):
-    state_test(pac_boy_v0.env(**config), pac_boy_v0.parallel_env(**config))
+@pytest.mark.parametrize(("module", "config"), CASES, ids=IDS)
+def test_state(module, config):
+    state_test(module.env(**config), module.parallel_env(**config))
 
 
 @pytest.mark.parametrize(("env_id", "module"), [("soc/catch-v0", catch_v0), ("soc/pac-boy-v0", pac_boy_v0)])

@@ -68,6 +68,8 @@ class CatchEnv(SoCParallelEnv):
             "num_flat_actions": NUM_ACTIONS,
         }
         self._state: catch_soc.CatchSoCState | None = None
+        n = self.config.size
+        self.state_space = spaces.Box(0, 1, shape=(1, n, n), dtype=np.uint8)
 
     @property
     def max_cycles(self) -> int | None:
@@ -96,6 +98,12 @@ class CatchEnv(SoCParallelEnv):
         if isinstance(self.aggregator, Projection):
             return spaces.Discrete(NUM_ACTIONS)
         return self.aggregator.agent_action_space(NUM_ACTIONS)
+
+    def state(self) -> np.ndarray:
+        """uint8[1, N, N]: the global state, the whole screen (what ``high_0`` sees)."""
+        if self._state is None:
+            raise ValueError("state() called before reset()")
+        return catch_soc.high_observation(self.config, self._state)[0]
 
     @property
     def state_arrays(self) -> catch_soc.CatchSoCState:
