@@ -75,7 +75,7 @@ class Aggregator(ABC):
     def __call__(
         self, outputs: np.ndarray, active: np.ndarray, num_actions: int, uniforms: BatchUniforms
     ) -> np.ndarray:
-        """int64[B] flat actions; reads 2 uniforms per env (3 with epsilon > 0)."""
+        """int64[B] flat actions; reads 1 uniform per env for ties (3 with epsilon > 0)."""
         best = argmax_random_ties(self.scores(outputs, active, num_actions), uniforms)
         return self._explore(best, num_actions, uniforms)
 

@@ -8,6 +8,28 @@ import numpy as np
 from gymnasium import spaces
 
 
+def check_seed(seed: object) -> int | None:
+    """Return ``seed`` as int or None; TypeError for a non-int, ValueError for a negative one."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral):
+        raise TypeError(f"seed must be an int or None, got {type(seed).__name__} {seed!r}")
+    if seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
+    return int(seed)
+
+
+def check_render_mode(render_mode: object, modes: list[str]) -> str | None:
+    """Return ``render_mode`` if None or one of ``modes``; TypeError / ValueError otherwise."""
+    if render_mode is None:
+        return None
+    if not isinstance(render_mode, str):
+        raise TypeError(f"render_mode must be a str or None, got {type(render_mode).__name__} {render_mode!r}")
+    if render_mode not in modes:
+        raise ValueError(f"render_mode must be None or one of {modes}, got {render_mode!r}")
+    return render_mode
+
+
 def check_action(who: str, space: spaces.Space, action: object) -> np.ndarray | int:
     """Return ``action`` in canonical form (int for Discrete, float32 array for Box).
 

@@ -10,7 +10,7 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import BaseWrapper, parallel_to_aec, wrappers
 
 from soc_envs.core.rng import BatchUniforms
-from soc_envs.envs._checks import check_action, check_joint_action
+from soc_envs.envs._checks import check_action, check_joint_action, check_render_mode, check_seed
 from soc_envs.render import HumanWindow
 
 RENDER_MODES = ["human", "rgb_array", "ansi"]
@@ -28,9 +28,7 @@ class SoCParallelEnv(ParallelEnv):
     metadata: dict[str, Any] = {"render_modes": RENDER_MODES, "is_parallelizable": True, "render_fps": 10}
 
     def __init__(self, render_mode: str | None = None) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.agents: list[str] = []
         self.np_random: np.random.Generator | None = None
         self.np_random_seed: int | None = None
@@ -41,11 +39,7 @@ class SoCParallelEnv(ParallelEnv):
 
     # -- seeding and the episode loop -------------------------------------------------
     def _seed(self, seed: int | None) -> None:
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
-            raise TypeError(f"seed must be an int or None, got {type(seed).__name__} {seed!r}")
-        if seed is not None and seed < 0:
-            raise ValueError(f"seed must be >= 0, got {seed}")
-        self.np_random, self.np_random_seed = seeding.np_random(None if seed is None else int(seed))
+        self.np_random, self.np_random_seed = seeding.np_random(check_seed(seed))
         self._uniforms = BatchUniforms([self.np_random])
         self._aggregator_uniforms = BatchUniforms(self.np_random.spawn(1))
 
@@ -144,6 +138,11 @@ class CheckedAEC(BaseWrapper):
                 raise ValueError(f"missing action for live agent {agent!r}")
             action = check_action(agent, self.env.action_space(agent), action)
         self.env.step(action)
+
+    def observe(self, agent: str) -> Any:
+        """The observation of ``agent``; ValueError for an unknown agent."""
+        validate_agent(self.unwrapped, agent)
+        return self.env.observe(agent)
 
     def __str__(self) -> str:
         return str(self.env)

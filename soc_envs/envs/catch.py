@@ -11,6 +11,7 @@ from gymnasium import spaces
 from soc_envs import render
 from soc_envs.aggregators import PARTIAL, Aggregator, Projection, make_aggregator
 from soc_envs.core import catch_soc
+from soc_envs.core._validate import check_int
 from soc_envs.core.catch import NUM_ACTIONS, CatchConfig
 from soc_envs.envs.base import SoCParallelEnv, validate_agent
 
@@ -48,7 +49,7 @@ class CatchEnv(SoCParallelEnv):
         super().__init__(render_mode)
         self.config = CatchConfig(
             size=size,
-            max_steps=max_cycles,
+            max_steps=None if max_cycles is None else check_int("max_cycles", max_cycles, minimum=1),
             asi=asi,
             comm_reward=comm_reward,
             comm_penalty=comm_penalty,
@@ -78,7 +79,8 @@ class CatchEnv(SoCParallelEnv):
 
     @max_cycles.setter
     def max_cycles(self, value: int | None) -> None:
-        self.config = dataclasses.replace(self.config, max_steps=value)
+        checked = None if value is None else check_int("max_cycles", value, minimum=1)
+        self.config = dataclasses.replace(self.config, max_steps=checked)
 
     @functools.cache  # noqa: B019 - spaces must be the same object per agent
     def observation_space(self, agent: str) -> spaces.Box:

@@ -31,7 +31,7 @@ from soc_envs.core._validate import check_choice
 from soc_envs.core.catch import CatchConfig
 from soc_envs.core.pac_boy import PacBoyConfig
 from soc_envs.core.rng import BatchUniforms
-from soc_envs.envs._checks import check_action
+from soc_envs.envs._checks import check_action, check_render_mode, check_seed
 from soc_envs.render import HumanWindow
 
 
@@ -41,9 +41,7 @@ class _FlatEnv(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array", "ansi"], "render_fps": 10}
 
     def __init__(self, render_mode: str | None) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self._uniforms: BatchUniforms | None = None
         self._done = True
         self._has_reset = False
@@ -53,7 +51,7 @@ class _FlatEnv(gym.Env):
         if options is not None and not isinstance(options, dict):
             raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
         if seed is not None or self._uniforms is None:
-            super().reset(seed=seed)
+            super().reset(seed=check_seed(seed))
             self._uniforms = BatchUniforms([self.np_random])
         self._has_reset = True
         self._done = False
@@ -106,7 +104,8 @@ class CatchFlatEnv(_FlatEnv):
 
     def __init__(self, size: int = 24, max_steps: int | None = None, render_mode: str | None = None) -> None:
         super().__init__(render_mode)
-        self.config = CatchConfig(size=size, max_steps=max_steps)
+        # the flat view has no low agent; keep bbox valid for every size >= 5
+        self.config = CatchConfig(size=size, max_steps=max_steps, bbox=min(15, size) if isinstance(size, int) else 15)
         self.observation_space = spaces.Box(0, 1, shape=(1, size, size), dtype=np.uint8)
         self.action_space = spaces.Discrete(catch.NUM_ACTIONS)
         self._state: catch.CatchState | None = None

@@ -12,7 +12,7 @@ from soc_envs import render
 from soc_envs.aggregators import PREFERENCES, VOTE, Aggregator, MajorityVote, Projection, SumQ, make_aggregator
 from soc_envs.core import pac_boy, pac_boy_soc
 from soc_envs.core import pac_boy_maze as maze
-from soc_envs.core._validate import check_choice
+from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.pac_boy import PacBoyConfig
 from soc_envs.envs.base import SoCParallelEnv, validate_agent
 
@@ -55,7 +55,7 @@ class PacBoyEnv(SoCParallelEnv):
         self.action_type = "vote" if self.aggregator.input_kind != PREFERENCES else "q_values"
         self.config = PacBoyConfig(
             fruit_probability=fruit_probability,
-            max_steps=max_cycles,
+            max_steps=check_int("max_cycles", max_cycles, minimum=1),
             fruit_reward=fruit_reward,
             ghost_reward=ghost_reward,
         )
@@ -72,7 +72,7 @@ class PacBoyEnv(SoCParallelEnv):
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        self.config = dataclasses.replace(self.config, max_steps=value)
+        self.config = dataclasses.replace(self.config, max_steps=check_int("max_cycles", value, minimum=1))
 
     @functools.cache  # noqa: B019 - spaces must be the same object per agent
     def observation_space(self, agent: str) -> spaces.Space:
