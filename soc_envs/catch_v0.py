@@ -57,8 +57,8 @@ comm_reward : float, default 0.1
 comm_penalty : float or None, default None
     None: messages left / no-op / right. A number >= 0 adds the silent message and costs
     the high agent that much per non-silent decision (the paper's penalty experiment uses asi = 1).
-bbox : int, default 15
-    Side of the low agent's box (1 <= bbox <= size).
+bbox : int or None, default None
+    Side of the low agent's box (1 <= bbox <= size); None: the paper's 15 (N for N < 15).
 high_gamma, low_gamma : float, defaults 0.99, 0.65
     The agents' discounts: in ``metadata["discounts"]``; ``high_gamma`` also discounts
     ``interval_reward``.

@@ -127,8 +127,7 @@ class HumanWindow:
             import pygame
         except ImportError as exc:
             raise ImportError(
-                "render_mode='human' needs pygame: pip install 'soc-envs[render]' "
-                "(or use render_mode='rgb_array')"
+                "render_mode='human' needs pygame: pip install 'soc-envs[render]' (or use render_mode='rgb_array')"
             ) from exc
         if self._screen is None:
             pygame.display.init()

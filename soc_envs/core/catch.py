@@ -25,6 +25,8 @@ LEFT, STAY, RIGHT = 0, 1, 2
 NUM_ACTIONS = 3
 SILENT = 3
 """The extra message of the communication-penalty variant: says nothing."""
+PAPER_BBOX = 15
+"""The paper's low-agent view: 15 x 15 pixels."""
 _MOVES = np.array([-1, 0, 1], dtype=np.int64)
 
 
@@ -42,7 +44,8 @@ class CatchConfig:
         comm_penalty: None for the plain model (messages left / no-op / right). A
             number >= 0 adds the silent message and charges the high agent this
             penalty at every decision step where it sends a message other than silent.
-        bbox: side of the low agent's square view, in pixels (1 <= bbox <= N).
+        bbox: side of the low agent's square view, in pixels (1 <= bbox <= N); None
+            (the default) means the paper's 15, or N for screens smaller than 15.
         high_gamma: discount of the high agent, per step (used for interval rewards).
         low_gamma: discount of the low agent, per step (metadata for learners).
     """
@@ -52,7 +55,7 @@ class CatchConfig:
     asi: int = 2
     comm_reward: float = 0.1
     comm_penalty: float | None = None
-    bbox: int = 15
+    bbox: int | None = None
     high_gamma: float = 0.99
     low_gamma: float = 0.65
 
@@ -64,6 +67,8 @@ class CatchConfig:
         check_float("comm_reward", self.comm_reward, minimum=0.0)
         if self.comm_penalty is not None:
             check_float("comm_penalty", self.comm_penalty, minimum=0.0)
+        if self.bbox is None:
+            object.__setattr__(self, "bbox", min(PAPER_BBOX, self.size))  # frozen: resolve once
         check_int("bbox", self.bbox, minimum=1)
         if self.bbox > self.size:
             raise ValueError(f"bbox ({self.bbox}) must be <= size ({self.size})")

@@ -94,9 +94,7 @@ class CatchSoCStep:
     interval_end: np.ndarray
 
 
-def step(
-    config: CatchConfig, state: CatchSoCState, messages: np.ndarray, flat_actions: np.ndarray
-) -> CatchSoCStep:
+def step(config: CatchConfig, state: CatchSoCState, messages: np.ndarray, flat_actions: np.ndarray) -> CatchSoCStep:
     """Advance B envs one step.
 
     Args:

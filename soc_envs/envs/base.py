@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import BaseWrapper, parallel_to_aec, wrappers
@@ -36,6 +37,30 @@ class SoCParallelEnv(ParallelEnv):
         self._aggregator_uniforms: BatchUniforms | None = None
         self._has_reset = False
         self._window: HumanWindow | None = None
+
+    # -- spaces ----------------------------------------------------------------------------
+    def observation_space(self, agent: str) -> spaces.Space:
+        """The observation space of ``agent`` (any possible agent); the same object on every call."""
+        return self._cached_space("_observation_spaces_cache", self._make_observation_space, agent)
+
+    def action_space(self, agent: str) -> spaces.Space:
+        """The action space of ``agent`` (any possible agent); the same object on every call."""
+        return self._cached_space("_action_spaces_cache", self._make_action_space, agent)
+
+    def _cached_space(self, name: str, make: Any, agent: str) -> spaces.Space:
+        # cached per instance (a functools.cache on the method would keep every env alive),
+        # and always the same object, so that seeding a space sticks
+        validate_agent(self, agent)
+        cache = self.__dict__.setdefault(name, {})
+        if agent not in cache:
+            cache[agent] = make(agent)
+        return cache[agent]
+
+    def _make_observation_space(self, agent: str) -> spaces.Space:
+        raise NotImplementedError
+
+    def _make_action_space(self, agent: str) -> spaces.Space:
+        raise NotImplementedError
 
     # -- seeding and the episode loop -------------------------------------------------
     def _seed(self, seed: int | None) -> None:

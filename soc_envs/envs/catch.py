@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import numpy as np
 from gymnasium import spaces
@@ -13,7 +12,7 @@ from soc_envs.aggregators import PARTIAL, Aggregator, Projection, make_aggregato
 from soc_envs.core import catch_soc
 from soc_envs.core._validate import check_int
 from soc_envs.core.catch import NUM_ACTIONS, CatchConfig
-from soc_envs.envs.base import SoCParallelEnv, validate_agent
+from soc_envs.envs.base import SoCParallelEnv
 
 HIGH_AGENT, LOW_AGENT = "high_0", "low_0"
 
@@ -39,7 +38,7 @@ class CatchEnv(SoCParallelEnv):
         asi: int = 2,
         comm_reward: float = 0.1,
         comm_penalty: float | None = None,
-        bbox: int = 15,
+        bbox: int | None = None,
         high_gamma: float = 0.99,
         low_gamma: float = 0.65,
         max_cycles: int | None = None,
@@ -82,19 +81,15 @@ class CatchEnv(SoCParallelEnv):
         checked = None if value is None else check_int("max_cycles", value, minimum=1)
         self.config = dataclasses.replace(self.config, max_steps=checked)
 
-    @functools.cache  # noqa: B019 - spaces must be the same object per agent
-    def observation_space(self, agent: str) -> spaces.Box:
+    def _make_observation_space(self, agent: str) -> spaces.Box:
         """high_0: uint8[1, N, N] screen; low_0: uint8[bbox * bbox + messages] box + one-hot."""
-        validate_agent(self, agent)
         if agent == HIGH_AGENT:
             n = self.config.size
             return spaces.Box(0, 1, shape=(1, n, n), dtype=np.uint8)
         return spaces.Box(0, 1, shape=(self.config.bbox**2 + self.config.num_messages,), dtype=np.uint8)
 
-    @functools.cache  # noqa: B019
-    def action_space(self, agent: str) -> spaces.Space:
+    def _make_action_space(self, agent: str) -> spaces.Space:
         """high_0: Discrete(3) messages (4 with the silent one); low_0: the aggregator's input."""
-        validate_agent(self, agent)
         if agent == HIGH_AGENT:
             return spaces.Discrete(self.config.num_messages)
         if isinstance(self.aggregator, Projection):

@@ -104,8 +104,7 @@ class CatchFlatEnv(_FlatEnv):
 
     def __init__(self, size: int = 24, max_steps: int | None = None, render_mode: str | None = None) -> None:
         super().__init__(render_mode)
-        # the flat view has no low agent; keep bbox valid for every size >= 5
-        self.config = CatchConfig(size=size, max_steps=max_steps, bbox=min(15, size) if isinstance(size, int) else 15)
+        self.config = CatchConfig(size=size, max_steps=max_steps)
         self.observation_space = spaces.Box(0, 1, shape=(1, size, size), dtype=np.uint8)
         self.action_space = spaces.Discrete(catch.NUM_ACTIONS)
         self._state: catch.CatchState | None = None

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import numpy as np
 from gymnasium import spaces
@@ -14,7 +13,7 @@ from soc_envs.core import pac_boy, pac_boy_soc
 from soc_envs.core import pac_boy_maze as maze
 from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.pac_boy import PacBoyConfig
-from soc_envs.envs.base import SoCParallelEnv, validate_agent
+from soc_envs.envs.base import SoCParallelEnv
 
 FRUIT_AGENTS = [f"fruit_{i}" for i in range(maze.NUM_FRUITS)]
 GHOST_AGENTS = [f"ghost_{j}" for j in range(maze.NUM_GHOSTS)]
@@ -74,10 +73,8 @@ class PacBoyEnv(SoCParallelEnv):
     def max_cycles(self, value: int) -> None:
         self.config = dataclasses.replace(self.config, max_steps=check_int("max_cycles", value, minimum=1))
 
-    @functools.cache  # noqa: B019 - spaces must be the same object per agent
-    def observation_space(self, agent: str) -> spaces.Space:
+    def _make_observation_space(self, agent: str) -> spaces.Space:
         """Fruit agents: Pac-Boy's cell; ghost agents: (Pac-Boy cell, ghost cell)."""
-        validate_agent(self, agent)
         is_ghost = self._agent_index[agent] >= pac_boy_soc.FIRST_GHOST
         if self.obs_type == "index":
             if is_ghost:
@@ -86,10 +83,8 @@ class PacBoyEnv(SoCParallelEnv):
         size = pac_boy_soc.GHOST_STATES if is_ghost else maze.NUM_CELLS
         return spaces.Box(0, 1, shape=(size,), dtype=np.uint8)
 
-    @functools.cache  # noqa: B019
-    def action_space(self, agent: str) -> spaces.Space:
+    def _make_action_space(self, agent: str) -> spaces.Space:
         """Discrete(4) votes or Box(4) float32 Q-values, as the aggregator takes."""
-        validate_agent(self, agent)
         if isinstance(self.aggregator, Projection):
             return spaces.Discrete(maze.NUM_ACTIONS)
         return self.aggregator.agent_action_space(maze.NUM_ACTIONS)
