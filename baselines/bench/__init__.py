@@ -1,0 +1,1 @@
+"""``soc-bench``: the paper's experiments as data, a resumable runner, figures and reports."""

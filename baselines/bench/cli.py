@@ -1,0 +1,129 @@
+"""``soc-bench``: list, run, plot and report the paper's experiments.
+
+soc-bench list
+soc-bench run EXPERIMENT [--budget smoke|quick|paper] [--seeds N] [--out DIR] [--jobs J]
+[--device cpu|cuda] [--backend local|ray] [--ray-address ADDR]
+soc-bench plot DIR
+soc-bench report DIR
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from baselines.bench import results
+from baselines.bench.analysis import experiment_summaries
+from baselines.bench.experiments import EXPERIMENTS, Experiment
+from baselines.bench.report import summary_table, write_report
+from baselines.bench.runner import BACKENDS, BUDGETS, DEVICES, get_experiment, run_experiment
+
+
+def _list(_: argparse.Namespace) -> int:
+    for experiment in EXPERIMENTS.values():
+        print(f"{experiment.name}\n  reproduces: {experiment.reproduces}")
+        print(f"  methods: {', '.join(m.name for m in experiment.methods)}")
+        for name, budget in experiment.budgets.items():
+            pairs = len(experiment.methods) * budget.seeds
+            print(
+                f"  {name:>5}: {budget.epochs} epochs x ({budget.train_steps} train + {budget.eval_steps} eval) steps, "
+                f"{budget.seeds} seeds -> {pairs} runs, {pairs * budget.env_steps:,} training steps"
+            )
+    return 0
+
+
+def _experiment_of(folder: Path) -> tuple[Experiment, str]:
+    config_path = folder / "config.json"
+    if not config_path.exists():
+        raise SystemExit(f"error: {folder} has no config.json (not a soc-bench results folder)")
+    config = json.loads(config_path.read_text())
+    return get_experiment(config["experiment"]), config.get("budget_name", "")
+
+
+def _plot(folder: Path) -> Path | None:
+    experiment, budget = _experiment_of(folder)
+    rows = results.read_csv(folder / "results.csv")
+    if not rows:
+        print(f"no results in {folder}", file=sys.stderr)
+        return None
+    from baselines.bench.plots import plot_experiment
+
+    return plot_experiment(experiment, rows, folder / "figures", budget)
+
+
+def _report(folder: Path, figure: Path | None) -> Path:
+    experiment, _ = _experiment_of(folder)
+    rows = results.read_csv(folder / "results.csv")
+    return write_report(experiment, rows, folder, figure)
+
+
+def _run(args: argparse.Namespace) -> int:
+    experiment = get_experiment(args.experiment)
+    out = Path(args.out or f"results/{experiment.name}-{args.budget}")
+    rows = run_experiment(
+        experiment.name,
+        out,
+        budget=args.budget,
+        seeds=args.seeds,
+        jobs=args.jobs,
+        device=args.device,
+        backend=args.backend,
+        ray_address=args.ray_address,
+        progress=not args.no_progress,
+    )
+    try:
+        figure = _plot(out)
+    except ImportError as exc:  # matplotlib is optional
+        print(f"(no figure: {exc})", file=sys.stderr)
+        figure = None
+    report = _report(out, figure)
+    print()
+    print(summary_table(experiment_summaries(experiment, rows)))
+    print(f"\nresults: {out / 'results.csv'}\nreport:  {report}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``soc-bench`` console script."""
+    parser = argparse.ArgumentParser(prog="soc-bench", description="Reproduce the experiments of the SoC paper.")
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("list", help="the experiments and their cost per budget")
+    run = commands.add_parser("run", help="run an experiment (resumes an existing --out folder)")
+    run.add_argument("experiment", choices=sorted(EXPERIMENTS))
+    run.add_argument("--budget", choices=BUDGETS, default="quick")
+    run.add_argument("--seeds", type=int, default=None, help="number of seeds (default: the budget's)")
+    run.add_argument("--out", default=None, help="results folder (default: results/EXPERIMENT-BUDGET)")
+    run.add_argument("--jobs", type=int, default=1, help="(method, seed) pairs run in parallel processes")
+    run.add_argument("--device", choices=DEVICES, default="cpu")
+    run.add_argument("--backend", choices=BACKENDS, default="local")
+    run.add_argument("--ray-address", default=None, help="ray.init(address=...) for --backend ray")
+    run.add_argument("--no-progress", action="store_true", help="no progress bars")
+    for name in ("plot", "report"):
+        sub = commands.add_parser(name, help=f"{name} a results folder")
+        sub.add_argument("folder", type=Path)
+    args = parser.parse_args(argv)
+    if args.command == "list":
+        return _list(args)
+    if args.command == "run":
+        if args.seeds is not None and args.seeds < 1:
+            parser.error("--seeds must be >= 1")
+        if args.jobs < 1:
+            parser.error("--jobs must be >= 1")
+        try:
+            return _run(args)
+        except ValueError as exc:  # a bad value found past argparse (e.g. a folder of another run)
+            print(f"soc-bench: error: {exc}", file=sys.stderr)
+            return 2
+    if args.command == "plot":
+        figure = _plot(args.folder)
+        print(figure if figure else "no figure")
+        return 0 if figure else 1
+    figure = args.folder / "figures" / f"{_experiment_of(args.folder)[0].name}.png"
+    print(_report(args.folder, figure if figure.exists() else None))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

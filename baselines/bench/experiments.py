@@ -1,0 +1,193 @@
+"""The paper's experiments, declared as data: methods (learner + settings) and budgets.
+
+An experiment is a list of methods, each a learner name with keyword arguments, and a
+budget per size (``smoke`` for tests, ``quick`` for about 15 minutes on 2 CPU cores,
+``paper`` for the paper's epochs and 5 seeds). The runner builds every (method, seed)
+pair from this data alone; nothing here runs anything.
+
+Where the paper does not give a number (sweep values, the epochs of some figures) the
+value is marked **(decided)** in ``notes``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How long each (method, seed) pair runs.
+
+    Attributes:
+        epochs: number of epochs.
+        train_steps: training env steps per epoch.
+        eval_steps: evaluation env steps per epoch.
+        seeds: default number of seeds (seeds 0 .. seeds-1).
+        pretrain_steps: random-behaviour pre-training steps of the transfer experiment's
+            pre-trained groups.
+    """
+
+    epochs: int
+    train_steps: int
+    eval_steps: int
+    seeds: int
+    pretrain_steps: int = 0
+
+    @property
+    def env_steps(self) -> int:
+        """Training env steps per pair."""
+        return self.epochs * self.train_steps
+
+
+@dataclass(frozen=True)
+class Method:
+    """One curve of a figure: a learner with settings.
+
+    Attributes:
+        name: unique within the experiment (the ``method`` column of results.csv).
+        learner: a name from :data:`baselines.bench.registry.LEARNERS`.
+        kwargs: constructor arguments (besides ``seed``).
+        params: swept parameters recorded as extra columns (e.g. ``{"comm_reward": 0.1}``).
+    """
+
+    name: str
+    learner: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    params: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A figure of the paper as data.
+
+    Attributes:
+        name: the CLI name.
+        reproduces: what it reproduces (figure and claim).
+        methods: the curves.
+        budgets: ``smoke``, ``quick`` and ``paper``.
+        kind: how to plot it: "curves" (score vs epoch), "pac_boy" (score and steps, with
+            the upper bound), "sweep" (final score vs the swept parameter).
+        sweep: the swept parameter's name for ``kind="sweep"``.
+        claims: the paper's claims this experiment tests, one line each.
+        notes: decisions where the paper is silent.
+    """
+
+    name: str
+    reproduces: str
+    methods: tuple[Method, ...]
+    budgets: dict[str, Budget]
+    kind: str = "curves"
+    sweep: str | None = None
+    claims: tuple[str, ...] = ()
+    notes: str = ""
+
+
+def _catch_budgets(paper_epochs: int) -> dict[str, Budget]:
+    return {
+        "smoke": Budget(epochs=2, train_steps=150, eval_steps=100, seeds=1),
+        "quick": Budget(epochs=15, train_steps=1000, eval_steps=500, seeds=2),
+        "paper": Budget(epochs=paper_epochs, train_steps=1000, eval_steps=1000, seeds=5),
+    }
+
+
+PACBOY_BUDGETS = {
+    "smoke": Budget(epochs=2, train_steps=300, eval_steps=300, seeds=1, pretrain_steps=1000),
+    "quick": Budget(epochs=10, train_steps=20_000, eval_steps=10_000, seeds=3, pretrain_steps=100_000),
+    "paper": Budget(epochs=100, train_steps=20_000, eval_steps=10_000, seeds=5, pretrain_steps=100_000),
+}
+
+COMM_REWARDS = (0.0, 0.01, 0.05, 0.1, 0.5, 1.0, 2.0)
+ASIS = (1, 2, 4, 8, 16)
+COMM_PENALTIES = (0.0, 0.005, 0.01, 0.02, 0.05)
+
+EXPERIMENTS: dict[str, Experiment] = {
+    experiment.name: experiment
+    for experiment in (
+        *(
+            Experiment(
+                name=f"catch{size}",
+                reproduces=f"Figure 'Learning speed comparison on Catch', {size}x{size}: SoC vs flat DQN",
+                methods=(
+                    Method("soc", "soc_dqn", {"size": size}),
+                    Method("flat", "flat_dqn", {"size": size}),
+                ),
+                budgets=_catch_budgets(800 if size == 84 else 300),
+                claims=(
+                    "SoC learns much faster than the flat agent",
+                    *(("the flat agent learns nothing significant in 800 epochs",) if size == 84 else ()),
+                ),
+                notes="(decided) paper budget 300 epochs at 24 and 48 (the paper gives 800 only for 84x84)",
+            )
+            for size in (24, 48, 84)
+        ),
+        Experiment(
+            name="catch_comm_reward",
+            reproduces="Figure 'Effect of the communication reward', 24x24 Catch",
+            methods=tuple(
+                Method(f"comm_reward={c:g}", "soc_dqn", {"size": 24, "comm_reward": c}, {"comm_reward": c})
+                for c in COMM_REWARDS
+            ),
+            budgets=_catch_budgets(300),
+            kind="sweep",
+            sweep="comm_reward",
+            claims=("performance drops when the communication reward is too low (0) or too high (2); 0.1 is best",),
+            notes=f"(decided) sweep values {COMM_REWARDS}; paper budget 300 epochs",
+        ),
+        Experiment(
+            name="catch_asi",
+            reproduces="Figure 'Comparing action selection intervals', 84x84 Catch",
+            methods=tuple(Method(f"asi={a}", "soc_dqn", {"size": 84, "asi": a}, {"asi": a}) for a in ASIS),
+            budgets=_catch_budgets(800),
+            kind="sweep",
+            sweep="asi",
+            claims=("too frequent decisions learn slowly; too rare ones lower the final score",),
+            notes=f"(decided) sweep values {ASIS}",
+        ),
+        Experiment(
+            name="catch_comm_penalty",
+            reproduces="Figure 'Effect of penalizing communication', 24x24 Catch, asi 1",
+            methods=tuple(
+                Method(f"penalty={p:g}", "soc_dqn", {"size": 24, "asi": 1, "comm_penalty": p}, {"comm_penalty": p})
+                for p in COMM_PENALTIES
+            ),
+            budgets=_catch_budgets(300),
+            kind="sweep",
+            sweep="comm_penalty",
+            claims=("near-optimal performance is kept with much less communication",),
+            notes=f"(decided) sweep values {COMM_PENALTIES}; paper budget 300 epochs",
+        ),
+        Experiment(
+            name="pacboy",
+            reproduces="Figure 'Learning speed comparison on Pac-Boy': SoC vs linear vs DQN-clipped vs DQN-scaled",
+            methods=(
+                Method("soc", "soc_tabular"),
+                Method("linear", "linear"),
+                Method("dqn_clipped", "dqn_clipped", {"env": "pac_boy"}),
+                Method("dqn_scaled", "dqn_scaled", {"env": "pac_boy"}),
+            ),
+            budgets=PACBOY_BUDGETS,
+            kind="pac_boy",
+            claims=(
+                "SoC converges very close to the upper bound",
+                "SoC beats every baseline by far",
+                "the linear baseline is the slowest",
+                "DQN-clipped and DQN-scaled reach similar scores; DQN-scaled takes far more steps",
+            ),
+            notes="(decided) paper budget 100 epochs of 20k training steps",
+        ),
+        Experiment(
+            name="pacboy_transfer",
+            reproduces="Figure 'Pre-training' on Pac-Boy: ghost / fruit / both pre-trained vs none",
+            methods=tuple(
+                Method(name, "soc_tabular", {"pretrain": which} if which else {})
+                for name, which in (("none", None), ("ghosts", "ghosts"), ("fruits", "fruits"), ("both", "both"))
+            ),
+            budgets=PACBOY_BUDGETS,
+            kind="pac_boy",
+            claims=("pre-trained agents give a clear boost early on",),
+            notes="(decided) 100k steps (quick and paper budgets) of random-behaviour pre-training",
+        ),
+    )
+}
+"""Every experiment by CLI name."""

@@ -1,0 +1,81 @@
+"""Figures laid out like the paper's, from a results folder (needs matplotlib)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.bench.analysis import curves, experiment_summaries
+from baselines.bench.experiments import Experiment
+
+
+def _pyplot():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")  # files only, no display needed
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise ImportError("plots need matplotlib: pip install 'soc-envs[plots]'") from exc
+    return plt
+
+
+def _band(ax: Any, table: np.ndarray, label: str) -> None:
+    """Mean curve over seeds with a shaded band of +- one standard deviation."""
+    epochs = np.arange(1, table.shape[1] + 1)
+    mean, std = np.nanmean(table, axis=0), np.nanstd(table, axis=0)
+    ax.plot(epochs, mean, label=label)
+    ax.fill_between(epochs, mean - std, mean + std, alpha=0.2)
+
+
+def plot_experiment(experiment: Experiment, rows: list[dict[str, Any]], out: Path, budget: str = "") -> Path:
+    """Write ``out/<experiment>.png`` and return its path."""
+    plt = _pyplot()
+    out.mkdir(parents=True, exist_ok=True)
+    order = [m.name for m in experiment.methods]
+    score = curves(rows)
+    seeds = max((t.shape[0] for t in score.values()), default=0)
+    title = f"{experiment.name} ({budget} budget, {seeds} seed{'s' if seeds != 1 else ''})"
+    if experiment.kind == "sweep":
+        summaries = experiment_summaries(experiment, rows)
+        has_comm = any(s.comm_prob is not None for s in summaries) and experiment.sweep == "comm_penalty"
+        fig, axes = plt.subplots(1, 2 if has_comm else 1, figsize=(10 if has_comm else 5.5, 4), squeeze=False)
+        x = [s.params[experiment.sweep] for s in summaries]
+        axes[0, 0].errorbar(x, [s.final for s in summaries], yerr=[s.final_std for s in summaries], marker="o")
+        axes[0, 0].set(xlabel=experiment.sweep, ylabel="final score", title=title)
+        if experiment.sweep in ("comm_reward", "comm_penalty") and min(x) >= 0 and max(x) > 0:
+            axes[0, 0].set_xscale("symlog", linthresh=min(v for v in x if v > 0))
+        if has_comm:
+            comm = [np.nan if s.comm_prob is None else s.comm_prob for s in summaries]
+            axes[0, 1].plot(x, comm, marker="o")
+            axes[0, 1].set(xlabel=experiment.sweep, ylabel="communication probability", ylim=(-0.05, 1.05))
+            axes[0, 1].set_xscale("symlog", linthresh=min(v for v in x if v > 0))
+    elif experiment.kind == "pac_boy":
+        steps = curves(rows, "steps_per_episode")
+        upper = curves(rows, "upper_bound")
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4), squeeze=False)
+        for method in order:
+            if method in score:
+                _band(axes[0, 0], score[method], method)
+                _band(axes[0, 1], steps[method], method)
+        if upper:
+            shortest = min(t.shape[1] for t in upper.values())
+            bound = np.nanmean(np.concatenate([u[:, :shortest] for u in upper.values()]))
+            axes[0, 0].axhline(bound, color="black", linestyle="--", label="upper bound")
+        axes[0, 0].set(xlabel="epoch", ylabel="score per episode", title=title)
+        axes[0, 1].set(xlabel="epoch", ylabel="steps per episode")
+        axes[0, 0].legend()
+    else:
+        fig, axes = plt.subplots(1, 1, figsize=(5.5, 4), squeeze=False)
+        for method in order:
+            if method in score:
+                _band(axes[0, 0], score[method], method)
+        axes[0, 0].set(xlabel="epoch", ylabel="score per episode", title=title, ylim=(-1.05, 1.05))
+        axes[0, 0].legend()
+    fig.tight_layout()
+    path = out / f"{experiment.name}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

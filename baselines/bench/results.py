@@ -1,0 +1,129 @@
+"""Results files: per-run CSVs and the merged ``results.csv``, always written atomically.
+
+Every write goes to a temporary file in the same folder, is flushed to disk, then
+replaces the target with ``os.replace``: a reader, or a run killed at any moment, sees
+the old file or the new one, never a torn one.
+"""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import io
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterable
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+BASE_COLUMNS = (
+    "experiment",
+    "method",
+    "seed",
+    "epoch",
+    "env_steps",
+    "score",
+    "steps_per_episode",
+    "episodes",
+    "wall_s",
+)
+"""The columns every results.csv starts with; extras (``upper_bound``, ``comm_prob``, swept parameters) follow."""
+
+RUN_FILE = "rows.csv"
+DONE_FILE = "done"
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Replace ``path`` with ``text`` atomically (temp file in the same folder, fsync, rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """``data`` as indented JSON, atomically."""
+    write_atomic(path, json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def columns_for(rows: Iterable[dict[str, Any]]) -> list[str]:
+    """The base columns, then every extra key found in ``rows`` (sorted)."""
+    extras = sorted({key for row in rows for key in row} - set(BASE_COLUMNS))
+    return [*BASE_COLUMNS, *extras]
+
+
+def write_csv_atomic(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Write ``rows`` with :func:`columns_for` columns atomically (empty cells for missing keys)."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns_for(rows), restval="", lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({key: _cell(value) for key, value in row.items()})
+    write_atomic(path, buffer.getvalue())
+
+
+def _cell(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else str(value)
+    return value
+
+
+def read_csv(path: Path) -> list[dict[str, Any]]:
+    """Rows of a results CSV, numbers parsed (int where integral columns, else float)."""
+    if not path.exists():
+        return []
+    with open(path, newline="") as handle:
+        return [{key: _parse(key, value) for key, value in row.items()} for row in csv.DictReader(handle)]
+
+
+def _parse(key: str, value: str) -> Any:
+    if key in ("experiment", "method"):
+        return value
+    if value == "":
+        return None
+    if key in ("seed", "epoch", "env_steps", "episodes"):
+        return int(value)
+    try:
+        return float(value)
+    except ValueError:
+        return value
+
+
+@contextmanager
+def locked(folder: Path):
+    """An exclusive lock on ``folder`` (parallel runs merging into one results.csv)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".lock", "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def run_dir(out: Path, method: str, seed: int) -> Path:
+    """Where the (method, seed) pair keeps its rows and checkpoints."""
+    safe = "".join(ch if ch.isalnum() or ch in "._=-" else "_" for ch in method)
+    return out / "runs" / safe / f"seed_{seed}"
+
+
+def merge_results(out: Path) -> list[dict[str, Any]]:
+    """Rebuild ``out/results.csv`` from every run's rows (sorted), atomically, under the lock."""
+    with locked(out):
+        rows = [row for path in sorted((out / "runs").glob(f"*/*/{RUN_FILE}")) for row in read_csv(path)]
+        rows.sort(key=lambda r: (r["experiment"], r["method"], r["seed"], r["epoch"]))
+        write_csv_atomic(out / "results.csv", rows)
+    return rows

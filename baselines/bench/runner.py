@@ -1,0 +1,197 @@
+"""Run an experiment: every (method, seed) pair, resumable, in parallel or on Ray.
+
+Layout of an output folder::
+
+    DIR/config.json                   resolved configuration, versions, git commit, machine
+    DIR/results.csv                   every row of every run (merged after each epoch)
+    DIR/runs/<method>/seed_<k>/rows.csv           that run's rows
+    DIR/runs/<method>/seed_<k>/checkpoint_<n>.pkl  the learner after n epochs
+    DIR/runs/<method>/seed_<k>/done                the run finished
+
+After each epoch a run saves ``checkpoint_<n+1>`` (atomically), then rewrites its
+``rows.csv`` with n + 1 rows (atomically), then deletes ``checkpoint_<n>``. A run killed
+at any moment therefore has, for its ``rows.csv`` of n rows, the matching
+``checkpoint_<n>``: resuming loads it and loses at most the epoch in progress. Runs with
+a ``done`` marker are skipped.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import multiprocessing
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from baselines.bench import results
+from baselines.bench.experiments import EXPERIMENTS, Budget, Experiment, Method
+from baselines.bench.machine import git_commit, machine, versions
+from baselines.bench.registry import TORCH_LEARNERS, build_learner, learner_class
+from baselines.learner import run_epochs
+
+BUDGETS = ("smoke", "quick", "paper")
+BACKENDS = ("local", "ray")
+DEVICES = ("cpu", "cuda")
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One run: a method of an experiment with one seed at one budget."""
+
+    experiment: str
+    method: str
+    seed: int
+    budget: str
+    device: str = "cpu"
+
+
+def get_experiment(name: str) -> Experiment:
+    """The experiment called ``name``; ValueError naming the known ones otherwise."""
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; known: {sorted(EXPERIMENTS)}")
+    return EXPERIMENTS[name]
+
+
+def _method(experiment: Experiment, name: str) -> Method:
+    return next(m for m in experiment.methods if m.name == name)
+
+
+def _checkpoint(folder: Path, epochs_done: int) -> Path:
+    return folder / f"checkpoint_{epochs_done}.pkl"
+
+
+def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) -> list[dict[str, Any]]:
+    """Run (or resume, or skip) one pair; return its rows."""
+    experiment = get_experiment(pair.experiment)
+    method = _method(experiment, pair.method)
+    budget = experiment.budgets[pair.budget]
+    folder = results.run_dir(out, pair.method, pair.seed)
+    rows_path = folder / results.RUN_FILE
+    rows = results.read_csv(rows_path)
+    if (folder / results.DONE_FILE).exists():
+        return rows
+    if method.learner in TORCH_LEARNERS:
+        import torch
+
+        torch.set_num_threads(1)  # faster than 2 for these small nets on a 2-core machine
+    done = len(rows)
+    if done and _checkpoint(folder, done).exists():
+        learner = learner_class(method.learner).load(_checkpoint(folder, done))
+    else:
+        rows, done = [], 0
+        learner = build_learner(method.learner, method.kwargs, pair.seed, pair.device, budget.pretrain_steps)
+    bar = _progress(f"{pair.experiment}/{pair.method}/seed {pair.seed}", budget, done, position, progress)
+    for record in run_epochs(learner, budget.epochs - done, budget.train_steps, budget.eval_steps, first_epoch=done):
+        row = {"experiment": pair.experiment, "method": pair.method, "seed": pair.seed, **record.as_row()}
+        row.update(method.params)
+        learner.save(_checkpoint(folder, record.epoch + 1))
+        rows.append(row)
+        results.write_csv_atomic(rows_path, rows)
+        _checkpoint(folder, record.epoch).unlink(missing_ok=True)
+        results.merge_results(out)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(score=f"{record.score:.3f}")
+    if bar is not None:
+        bar.close()
+    results.write_atomic(folder / results.DONE_FILE, time.strftime("%Y-%m-%dT%H:%M:%S\n"))
+    return rows
+
+
+def _progress(label: str, budget: Budget, done: int, position: int, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # progress bars are a nicety: run without them
+        return None
+    return tqdm(total=budget.epochs, initial=done, desc=label, position=position, unit="epoch", leave=True)
+
+
+def _run_pair_job(args: tuple[str, Pair, int, bool]) -> list[dict[str, Any]]:
+    out, pair, position, progress = args
+    return run_pair(Path(out), pair, position, progress)
+
+
+def resolved_config(experiment: Experiment, budget: str, seeds: int, device: str, backend: str) -> dict[str, Any]:
+    """Everything needed to tell what a folder holds and to rerun it."""
+    return {
+        "experiment": experiment.name,
+        "reproduces": experiment.reproduces,
+        "budget_name": budget,
+        "budget": asdict(experiment.budgets[budget]),
+        "seeds": list(range(seeds)),
+        "device": device,
+        "backend": backend,
+        "methods": [asdict(m) for m in experiment.methods],
+        "notes": experiment.notes,
+        "claims": list(experiment.claims),
+        "versions": versions(),
+        "git_commit": git_commit(),
+        "machine": machine(),
+    }
+
+
+def run_experiment(
+    name: str,
+    out: Path,
+    budget: str = "quick",
+    seeds: int | None = None,
+    jobs: int = 1,
+    device: str = "cpu",
+    backend: str = "local",
+    ray_address: str | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Run every (method, seed) pair of experiment ``name``; return the merged rows."""
+    experiment = get_experiment(name)
+    if budget not in BUDGETS:
+        raise ValueError(f"budget must be one of {BUDGETS}, got {budget!r}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if device not in DEVICES:
+        raise ValueError(f"device must be one of {DEVICES}, got {device!r}")
+    seeds = experiment.budgets[budget].seeds if seeds is None else seeds
+    if seeds < 1 or jobs < 1:
+        raise ValueError(f"seeds and jobs must be >= 1, got seeds={seeds}, jobs={jobs}")
+    out = Path(out)
+    config = resolved_config(experiment, budget, seeds, device, backend)
+    previous = out / "config.json"
+    if previous.exists():
+        _check_same_run(previous, config)
+    results.write_json_atomic(previous, config)
+    pairs = [Pair(name, m.name, s, budget, device) for m in experiment.methods for s in range(seeds)]
+    jobs_args = [(str(out), pair, i if jobs > 1 else 0, progress) for i, pair in enumerate(pairs)]
+    if backend == "ray":
+        _run_on_ray(jobs_args, ray_address)
+    elif jobs == 1:
+        for args in jobs_args:
+            _run_pair_job(args)
+    else:
+        context = multiprocessing.get_context("spawn")  # no forked torch/OpenMP state in the workers
+        with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+            for future in [pool.submit(_run_pair_job, args) for args in jobs_args]:
+                future.result()
+    return results.merge_results(out)
+
+
+def _check_same_run(path: Path, config: dict[str, Any]) -> None:
+    import json
+
+    old = json.loads(path.read_text())
+    for key in ("experiment", "budget_name", "budget", "methods"):
+        if json.loads(json.dumps(old.get(key), default=str)) != json.loads(json.dumps(config[key], default=str)):
+            raise ValueError(
+                f"{path.parent} holds a different run ({key} differs: {old.get(key)!r}); use another --out"
+            )
+
+
+def _run_on_ray(jobs_args: list[tuple[str, Pair, int, bool]], address: str | None) -> None:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ImportError("--backend ray needs Ray: pip install 'soc-envs[ray]'") from exc
+    ray.init(address=address, ignore_reinit_error=True, include_dashboard=False, log_to_driver=True)
+    remote = ray.remote(num_cpus=1)(_run_pair_job)
+    ray.get([remote.remote((out, pair, 0, False)) for out, pair, _, _ in jobs_args])
