@@ -66,6 +66,14 @@ def reset(config: CatchConfig, uniforms: BatchUniforms) -> CatchSoCState:
     )
 
 
+def reset_rows(config: CatchConfig, state: CatchSoCState, uniforms: BatchUniforms, rows: np.ndarray) -> None:
+    """Reset the envs ``rows`` (int[R]) of ``state`` in place (auto-reset of vector envs)."""
+    catch.reset_rows(config, state.game, uniforms, rows)
+    state.message[rows] = config.initial_message
+    state.interval_return[rows] = 0.0
+    state.interval_length[rows] = 0
+
+
 def is_decision_step(config: CatchConfig, state: CatchSoCState) -> np.ndarray:
     """bool[B]: the high agent's next action will be used."""
     return state.game.t % config.asi == 0
