@@ -85,7 +85,7 @@ class Experiment:
 
 def _catch_budgets(paper_epochs: int) -> dict[str, Budget]:
     return {
-        "smoke": Budget(epochs=2, train_steps=150, eval_steps=100, seeds=1),
+        "smoke": Budget(epochs=2, train_steps=200, eval_steps=100, seeds=1),
         "quick": Budget(epochs=15, train_steps=1000, eval_steps=500, seeds=2),
         "paper": Budget(epochs=paper_epochs, train_steps=1000, eval_steps=1000, seeds=5),
     }

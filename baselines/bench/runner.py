@@ -67,6 +67,7 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
     method = _method(experiment, pair.method)
     budget = experiment.budgets[pair.budget]
     folder = results.run_dir(out, pair.method, pair.seed)
+    folder.mkdir(parents=True, exist_ok=True)
     rows_path = folder / results.RUN_FILE
     rows = results.read_csv(rows_path)
     if (folder / results.DONE_FILE).exists():
