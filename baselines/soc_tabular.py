@@ -1,0 +1,256 @@
+"""The paper's SoC tabular Q-learning for Pac-Boy, on the batched numpy core.
+
+Agents (paper, "Pac-Boy", SoC setup): one per fruit slot, local state Pac-Boy's cell, +1
+when its fruit is eaten, active only while its fruit is present; one per ghost, local
+state (Pac-Boy cell, ghost cell), -10 per contact with its ghost. Tables:
+
+- ``fruit_q``: float64[75, 76, 4], ``[slot, pacboy cell, action]``;
+- ``ghost_q``: float64[G, 76, 76, 4], ``[table, pacboy cell, ghost cell, action]``, with
+  G = 1 when ``share_ghost_table`` (the default: both ghost agents read and update the
+  one table, the paper's intra-task transfer) and G = 2 otherwise.
+
+The aggregator is the paper's: Q_sum(a) = sum over active fruit agents of
+``fruit_q[slot, pacboy, a]`` + sum over ghosts of ``ghost_q[table(g), pacboy, ghost_g, a]``,
+epsilon-greedy (0.1) on Q_sum, ties broken uniformly at random. Every agent that was
+active at the start of a step learns off-policy from the action the aggregator took,
+with Q-learning: lr 1 (fruit) and 0.1 (ghost), gamma 0.4 for all (paper's table).
+
+Episode ends, as Q-learning targets **(decided)**:
+
+- a fruit agent whose fruit is eaten at this step gets target r (its own episode ends:
+  no bootstrap), even though the flat episode goes on;
+- when the flat episode terminates (the last fruit eaten), every agent's target is r;
+- at truncation (``max_steps``, 300) every agent bootstraps as usual: the time limit
+  is not part of the agents' states, so it is not a terminal state of their MDPs;
+- agents inactive at the start of a step (fruit already eaten) are not updated.
+
+Batched updates **(decided)**: the B envs step together and every update of one batch
+step is computed from the tables as they were before it (targets included). Where
+several updates hit the same table entry (the shared ghost table when both ghosts
+stand on one cell; several envs in the same situation), they are applied one after the
+other in (env, agent) order, which :func:`sequential_update` does in closed form, so
+B = 1 is exactly the paper's online Q-learning and a larger B never loses an update.
+
+Seeding: everything flows from ``seed`` through ``np.random.SeedSequence(seed)``: the
+training envs, the exploration stream, the pre-training envs and the ``act`` stream
+are independent children (see :func:`seed_streams`). Evaluation phase k plays on a
+fresh core env seeded ``eval_seed_base + k`` exactly as ``pac_boy_v0.parallel_env()``
+seeds itself in ``reset(seed=eval_seed_base + k)`` (its aggregator's tie stream
+included); ``eval_seed_base`` defaults to ``1_000_000 * (seed + 1)``, shared with
+:mod:`baselines.linear_q`, so both learners are evaluated on the same games.
+
+The training loop, evaluation and save / load are :class:`baselines.pac_boy_driver.PacBoyCoreLearner`'s.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.pac_boy_driver import (
+    PRETRAIN_CHOICES,
+    PacBoyCoreLearner,
+    PacBoyEnvs,
+    atomic_write,
+    check_epsilon,
+    check_gamma,
+    check_lr,
+    sequential_update,
+)
+from soc_envs.core import pac_boy_maze as maze
+from soc_envs.core._validate import check_choice
+from soc_envs.core.pac_boy import PacBoyState, PacBoyStep
+from soc_envs.core.rng import BatchUniforms
+
+
+class SoCTabularPacBoy(PacBoyCoreLearner):
+    """SoC tabular Q-learning on Pac-Boy: 75 fruit tables and 1 (shared) or 2 ghost tables.
+
+    Args:
+        seed, num_envs, max_steps, fruit_probability, eval_seed_base: see
+            :class:`PacBoyCoreLearner`.
+        fruit_lr: fruit agents' learning rate, in (0, 1] (paper: 1).
+        ghost_lr: ghost agents' learning rate, in (0, 1] (paper: 0.1).
+        gamma: every agent's discount, in [0, 1] (paper: 0.4).
+        epsilon: exploration on Q_sum during training, in [0, 1] (paper: 0.1).
+        share_ghost_table: both ghost agents use and update one table (paper: yes).
+    """
+
+    name = "soc_tabular"
+
+    def __init__(
+        self,
+        seed: int,
+        num_envs: int = 1,
+        fruit_lr: float = 1.0,
+        ghost_lr: float = 0.1,
+        gamma: float = 0.4,
+        epsilon: float = 0.1,
+        share_ghost_table: bool = True,
+        max_steps: int = 300,
+        fruit_probability: float = 0.5,
+        eval_seed_base: int | None = None,
+    ) -> None:
+        super().__init__(seed, num_envs, max_steps, fruit_probability, eval_seed_base)
+        self.fruit_lr = check_lr("fruit_lr", fruit_lr)
+        self.ghost_lr = check_lr("ghost_lr", ghost_lr)
+        self.gamma = check_gamma(gamma)
+        self.epsilon = check_epsilon("epsilon", epsilon)
+        if not isinstance(share_ghost_table, (bool, np.bool_)):
+            raise TypeError(f"share_ghost_table must be a bool, got {type(share_ghost_table).__name__}")
+        self.share_ghost_table = bool(share_ghost_table)
+        self.ghost_table_of = np.zeros(maze.NUM_GHOSTS, dtype=np.int64)
+        """int64[2]: the ghost table each ghost agent uses."""
+        if not self.share_ghost_table:
+            self.ghost_table_of = np.arange(maze.NUM_GHOSTS, dtype=np.int64)
+        cells, actions = maze.NUM_CELLS, maze.NUM_ACTIONS
+        self.fruit_q = np.zeros((maze.NUM_FRUITS, cells, actions), dtype=np.float64)
+        self.ghost_q = np.zeros((1 if self.share_ghost_table else maze.NUM_GHOSTS, cells, cells, actions))
+        self.pretrain_steps = 0
+        self._pretrain: PacBoyEnvs | None = None
+        self._pretrain_explore: BatchUniforms | None = None
+
+    # -- acting ----------------------------------------------------------------------------
+    def q_values(self, state: PacBoyState) -> np.ndarray:
+        """float64[B, 4]: Q_sum over the active fruit agents and both ghost agents."""
+        pac = state.pacboy
+        fruit = np.einsum("bs,sba->ba", state.fruits, self.fruit_q[:, pac])
+        ghost = self.ghost_q[self.ghost_table_of, pac[:, None], state.ghosts]  # [B, 2, 4]
+        return fruit + ghost.sum(axis=1)
+
+    def act(self, observations: dict[str, Any], explore: bool = False) -> dict[str, np.ndarray]:
+        """Each live agent's Q-values, float32[4], for ``pac_boy_v0.parallel_env(action_type="q_values")``.
+
+        ``observations`` is that env's dict (``obs_type="index"``). A fruit agent whose
+        observation is its own fruit's cell has just had its fruit eaten (Pac-Boy eats
+        on arrival), so it is finished and gets no entry; the env's default ``sum``
+        aggregator then plays this learner's greedy policy.
+
+        Raises:
+            ValueError: ``explore=True``: in SoC the aggregator explores, not the agents;
+                build the env with ``aggregator=SumQ(epsilon=0.1)`` for the training policy.
+        """
+        if explore:
+            raise ValueError("SoC agents submit Q-values; exploration belongs to the env's aggregator (epsilon=)")
+        out = {}
+        for agent, obs in observations.items():
+            kind, _, number = agent.partition("_")
+            i = int(number)
+            if kind == "fruit":
+                pac = int(obs)
+                if pac == maze.FRUIT_CELLS[i]:
+                    continue
+                out[agent] = self.fruit_q[i, pac].astype(np.float32)
+            elif kind == "ghost":
+                out[agent] = self.ghost_q[self.ghost_table_of[i], int(obs[0]), int(obs[1])].astype(np.float32)
+            else:
+                raise ValueError(f"unknown Pac-Boy agent {agent!r}")
+        return out
+
+    # -- learning --------------------------------------------------------------------------
+    def _epsilon(self) -> float:
+        return self.epsilon
+
+    def _learn(
+        self, state: PacBoyState, actions: np.ndarray, outcome: PacBoyStep, fruits: bool = True, ghosts: bool = True
+    ) -> None:
+        nxt = outcome.state
+        if fruits:
+            b, slot = np.nonzero(state.fruits)  # agents active at the start of the step
+            eaten = outcome.eaten[b] == slot
+            bootstrap = np.where(eaten | outcome.terminated[b], 0.0, self.fruit_q[slot, nxt.pacboy[b]].max(axis=1))
+            target = self.config.fruit_reward * eaten + self.gamma * bootstrap
+            index = (slot * maze.NUM_CELLS + state.pacboy[b]) * maze.NUM_ACTIONS + actions[b]
+            # one env's fruit agents own distinct slots, so only several envs can repeat an entry
+            sequential_update(self.fruit_q.reshape(-1), index, target, self.fruit_lr, distinct=self.num_envs == 1)
+        if ghosts:
+            table, cells = self.ghost_table_of, maze.NUM_CELLS  # table broadcasts over [B, 2]
+            after = self.ghost_q[table, nxt.pacboy[:, None], nxt.ghosts].max(axis=2)
+            bootstrap = np.where(outcome.terminated[:, None], 0.0, after)
+            target = self.config.ghost_reward * outcome.contact + self.gamma * bootstrap
+            index = ((table * cells + state.pacboy[:, None]) * cells + state.ghosts) * maze.NUM_ACTIONS
+            index = index + actions[:, None]
+            sequential_update(self.ghost_q.reshape(-1), index.reshape(-1), target.reshape(-1), self.ghost_lr)
+
+    # -- transfer --------------------------------------------------------------------------
+    def pretrain(self, which: str, steps: int) -> None:
+        """Train only the ``which`` tables ("ghosts", "fruits" or "both") for ``steps`` env steps.
+
+        The behaviour policy is uniformly random (paper, "Transfer Learning"); the games
+        and the random actions come from streams of their own, so pre-training neither
+        moves the training envs nor counts in ``env_steps`` (it counts in
+        ``pretrain_steps``). With a random policy neither kind of agent affects the
+        other's transitions, so "both" trains them as separately as the paper's
+        "separately pre-trained fruit and ghost agents".
+        """
+        which = check_choice("which", which, PRETRAIN_CHOICES)
+        steps = self._check_steps(steps)
+        if self._pretrain is None:
+            self._pretrain = PacBoyEnvs(self.config, self._streams["pretrain"])
+            self._pretrain_explore = BatchUniforms(self._streams["pretrain_explore"])
+        uniform = np.full(self.num_envs, maze.NUM_ACTIONS)
+        for _ in range(steps // self.num_envs):
+            state = self._pretrain.state
+            actions = self._pretrain_explore.choice(uniform)
+            outcome = self._pretrain.step(actions)
+            self._learn(state, actions, outcome, fruits=which != "ghosts", ghosts=which != "fruits")
+            self.pretrain_steps += self.num_envs
+
+    def save_tables(self, path: str | Path) -> None:
+        """Write ``fruit_q`` and ``ghost_q`` to ``path`` (``.npz`` content, written atomically)."""
+        buffer = io.BytesIO()
+        np.savez(buffer, fruit_q=self.fruit_q, ghost_q=self.ghost_q)
+        atomic_write(path, buffer.getvalue())
+
+    def load_tables(self, path: str | Path, which: str = "both") -> None:
+        """Copy the ``which`` tables ("ghosts", "fruits" or "both") from a :meth:`save_tables` file.
+
+        A shared ghost table loads into an unshared learner as both of its tables; two
+        ghost tables cannot load into a shared learner (ValueError: which one?).
+        """
+        which = check_choice("which", which, PRETRAIN_CHOICES)
+        with np.load(path, allow_pickle=False) as data:
+            fruit_q, ghost_q = data["fruit_q"], data["ghost_q"]
+        if fruit_q.shape != self.fruit_q.shape or ghost_q.shape[1:] != self.ghost_q.shape[1:]:
+            raise ValueError(f"{path}: tables of shapes {fruit_q.shape}, {ghost_q.shape} are not Pac-Boy's")
+        if which != "ghosts":
+            self.fruit_q[...] = fruit_q
+        if which != "fruits":
+            if ghost_q.shape[0] > self.ghost_q.shape[0]:
+                raise ValueError(f"{path} holds {ghost_q.shape[0]} ghost tables; this learner shares one")
+            self.ghost_q[...] = ghost_q  # broadcasts a shared table to both
+
+    # -- save / load -----------------------------------------------------------------------
+    def _config(self) -> dict[str, Any]:
+        return {
+            **self._base_config(),
+            "fruit_lr": self.fruit_lr,
+            "ghost_lr": self.ghost_lr,
+            "gamma": self.gamma,
+            "epsilon": self.epsilon,
+            "share_ghost_table": self.share_ghost_table,
+        }
+
+    def _tables(self) -> dict[str, np.ndarray]:
+        return {"fruit_q": self.fruit_q, "ghost_q": self.ghost_q}
+
+    def _set_tables(self, tables: dict[str, np.ndarray]) -> None:
+        self.fruit_q = np.array(tables["fruit_q"], dtype=np.float64, order="C")
+        self.ghost_q = np.array(tables["ghost_q"], dtype=np.float64, order="C")
+
+    def _runtime(self) -> dict[str, Any]:
+        return {
+            **super()._runtime(),
+            "pretrain_steps": self.pretrain_steps,
+            "pretrain": self._pretrain,
+            "pretrain_explore": self._pretrain_explore,
+        }
+
+    def _set_runtime(self, runtime: dict[str, Any]) -> None:
+        super()._set_runtime(runtime)
+        self.pretrain_steps = runtime["pretrain_steps"]
+        self._pretrain = runtime["pretrain"]
+        self._pretrain_explore = runtime["pretrain_explore"]
