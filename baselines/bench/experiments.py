@@ -93,7 +93,9 @@ def _catch_budgets(paper_epochs: int) -> dict[str, Budget]:
 
 PACBOY_BUDGETS = {
     "smoke": Budget(epochs=2, train_steps=300, eval_steps=300, seeds=1, pretrain_steps=1000),
-    "quick": Budget(epochs=10, train_steps=20_000, eval_steps=10_000, seeds=3, pretrain_steps=100_000),
+    # SB3 DQN trains at about 150 steps/s here (learning frequency 1): 8 x 5k steps per run
+    # keeps the four-method experiment near 15 minutes with --jobs 2
+    "quick": Budget(epochs=8, train_steps=5_000, eval_steps=5_000, seeds=2, pretrain_steps=100_000),
     "paper": Budget(epochs=100, train_steps=20_000, eval_steps=10_000, seeds=5, pretrain_steps=100_000),
 }
 
