@@ -1,13 +1,21 @@
 """The paper's networks (appendix), in torch, shared by our DQN and the SB3 baselines.
 
-Flat / high-level Q-network: two conv layers (16 and 32 filters, no padding), a dense
-layer of 256, a linear output of |A|; ReLU everywhere but the output.
+Flat / high-level Q-network: two conv layers (16 and 32 filters), a dense layer of 256, a
+linear output of |A|; ReLU everywhere but the output.
+
+**(decided) Padding: the least that lets every pixel reach the output.** The paper does
+not give one. Without padding, a 5x5 / 2 conv on 24 pixels has windows over pixels 0..22
+only, and the second conv drops more: the unpadded Catch 24 net saw rows and columns
+0..20, so the paddle's row (the bottom one) was invisible, and no agent could learn
+Catch on it. Each conv therefore gets the smallest symmetric zero padding ``p`` with
+``(n + 2p - k) % s <= p`` (``n`` its input side): 1 on conv1 for Catch 24 and 48, none
+elsewhere (the 84 and Pac-Boy nets are the unpadded ones).
 
 ============  =================  =================  ==================
 input         conv1 filter/str   conv2 filter/str   flattened size
 ============  =================  =================  ==================
-Catch 24      5x5 / 2            5x5 / 2            32 x 3 x 3 = 288
-Catch 48      5x5 / 2            5x5 / 2            32 x 9 x 9 = 2592
+Catch 24      5x5 / 2, pad 1     5x5 / 2            32 x 4 x 4 = 512
+Catch 48      5x5 / 2, pad 1     5x5 / 2            32 x 10 x 10 = 3200
 Catch 84      8x8 / 4            4x4 / 2            32 x 9 x 9 = 2592
 Pac-Boy 11    3x3 / 1            3x3 / 1            32 x 7 x 7 = 1568
 ============  =================  =================  ==================
@@ -38,6 +46,14 @@ def conv_spec_for(obs_shape: tuple[int, ...]) -> ConvSpec:
     return PAC_BOY_CONV if height == 11 else catch_conv_spec(height)
 
 
+def covering_padding(size: int, kernel: int, stride: int) -> int:
+    """Smallest symmetric zero padding with which a conv's windows cover all ``size`` input pixels."""
+    padding = 0
+    while (size + 2 * padding - kernel) % stride > padding:
+        padding += 1
+    return padding
+
+
 class PaperConvTrunk(nn.Module):
     """conv 16 -> conv 32 -> dense 256 (ReLU each): features ``float32[B, 256]`` from ``[B, C, H, W]``.
 
@@ -50,10 +66,13 @@ class PaperConvTrunk(nn.Module):
     def __init__(self, obs_shape: tuple[int, int, int], spec: ConvSpec | None = None, features: int = 256) -> None:
         super().__init__()
         (k1, s1), (k2, s2) = spec if spec is not None else conv_spec_for(obs_shape)
+        side = obs_shape[-1]  # square inputs
+        p1 = covering_padding(side, k1, s1)
+        p2 = covering_padding((side + 2 * p1 - k1) // s1 + 1, k2, s2)
         self.convs = nn.Sequential(
-            nn.Conv2d(obs_shape[0], 16, k1, s1),
+            nn.Conv2d(obs_shape[0], 16, k1, s1, padding=p1),
             nn.ReLU(),
-            nn.Conv2d(16, 32, k2, s2),
+            nn.Conv2d(16, 32, k2, s2, padding=p2),
             nn.ReLU(),
             nn.Flatten(),
         )

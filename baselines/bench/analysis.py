@@ -169,9 +169,7 @@ def _penalty(s: list[MethodSummary], claims: tuple[str, ...]) -> list[Verdict]:
         for v, x in values[1:]
         if x.comm_prob is not None and x.comm_prob < 0.5 and x.final >= base.final - 0.1 * abs(base.final) - 0.05
     ]
-    text = ", ".join(
-        f"penalty {v:g}: final {x.final:.2f}, comm prob {_number(x.comm_prob):.2f}" for v, x in values
-    )
+    text = ", ".join(f"penalty {v:g}: final {x.final:.2f}, comm prob {_number(x.comm_prob):.2f}" for v, x in values)
     return [(claims[0], f"{'supported' if good else 'not supported'}: {text}")]
 
 

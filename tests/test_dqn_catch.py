@@ -1,0 +1,297 @@
+"""Our DQN (baselines.dqn) and the Catch DQN learners (baselines.dqn_catch)."""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from baselines.dqn import DQNAgent, DQNConfig, ReplayBuffer, Transition
+from baselines.dqn_catch import EVAL_EPSILON, FlatDQNCatch, SoCDQNCatch
+from baselines.learner import Learner
+from soc_envs.core.catch import SILENT
+
+torch.set_num_threads(1)
+
+# small enough to update within a few hundred steps
+QUICK = DQNConfig(learning_starts=50, buffer_size=500, target_update=20, epsilon_anneal_steps=200)
+
+
+def _weights(learner: Learner) -> list[torch.Tensor]:
+    return [t.detach().clone() for agent in learner.agents.values() for t in agent.online.state_dict().values()]
+
+
+def _same_weights(a: Learner, b: Learner) -> bool:
+    return all(torch.equal(x, y) for x, y in zip(_weights(a), _weights(b), strict=True))
+
+
+def _assert_same_state(a: Learner, b: Learner) -> None:
+    assert a.env_steps == b.env_steps and a.eval_phase == b.eval_phase
+    for name in a.agents:
+        sa, sb = a.agents[name].state_dict(), b.agents[name].state_dict()
+        for part in ("online", "target"):
+            for key in sa[part]:
+                assert torch.equal(sa[part][key], sb[part][key]), (name, part, key)
+        for key, state in sa["optimizer"]["state"].items():
+            for field, value in state.items():
+                assert torch.equal(torch.as_tensor(value), torch.as_tensor(sb["optimizer"]["state"][key][field]))
+        for key, array in sa["buffer"]["arrays"].items():
+            np.testing.assert_array_equal(array, sb["buffer"]["arrays"][key])
+        assert sa["replay_rng"] == sb["replay_rng"] and sa["steps"] == sb["steps"]
+        assert a.explore_rngs[name].bit_generator.state == b.explore_rngs[name].bit_generator.state
+
+
+# -- the DQN building blocks ---------------------------------------------------------------
+def test_config_defaults_are_the_papers_catch_column():
+    c = DQNConfig()
+    assert (c.buffer_size, c.batch_size, c.train_freq, c.target_update) == (10_000, 32, 4, 100)
+    assert (c.gamma, c.learning_rate, c.momentum) == (0.99, 1e-3, 0.95)
+    assert (c.epsilon_initial, c.epsilon_final, c.epsilon_anneal_steps) == (1.0, 0.01, 10_000)
+    assert c.epsilon_schedule()(5_000) == pytest.approx(0.505)
+    with pytest.raises(ValueError, match="batch_size"):
+        DQNConfig(batch_size=0)
+
+
+def test_replay_buffer_is_a_ring_and_samples_from_its_generator():
+    buffer = ReplayBuffer(3, (2,))
+    for i in range(5):
+        buffer.add(Transition(np.full(2, i, np.uint8), i % 3, float(i), 0.5, np.full(2, i + 1, np.uint8)))
+    assert buffer.size == 3 and buffer.position == 2
+    assert sorted(buffer.rewards.tolist()) == [2.0, 3.0, 4.0]  # the two oldest were overwritten
+    a = buffer.sample(8, np.random.default_rng(1))
+    b = buffer.sample(8, np.random.default_rng(1))
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+    np.testing.assert_array_equal(a["next_obs"], a["obs"] + 1)  # rows stay aligned
+    assert a["obs"].shape == (8, 2) and a["actions"].dtype == np.int64
+    restored = ReplayBuffer(3, (2,))
+    restored.load_state_dict(buffer.state_dict())
+    assert restored.size == 3 and restored.position == 2
+    np.testing.assert_array_equal(restored.obs, buffer.obs)
+
+
+def _linear_agent(config: DQNConfig = QUICK) -> DQNAgent:
+    torch.manual_seed(0)
+    return DQNAgent(nn.Linear(2, 3), 3, (2,), config, np.random.default_rng(0), obs_dtype=np.float32)
+
+
+def test_act_is_greedy_at_epsilon_0_and_uses_only_the_rng_at_1():
+    agent = _linear_agent()
+    obs = np.random.default_rng(0).random((64, 2)).astype(np.float32)
+    greedy = agent.online(torch.from_numpy(obs)).argmax(dim=1).numpy()
+    np.testing.assert_array_equal(agent.act(obs, 0.0, np.random.default_rng(5)), greedy)
+    random_actions = np.random.default_rng(5)
+    random_actions.random(64)
+    np.testing.assert_array_equal(agent.act(obs, 1.0, np.random.default_rng(5)), random_actions.integers(0, 3, 64))
+
+
+def test_update_bootstraps_with_the_transitions_own_discount():
+    agent = _linear_agent(DQNConfig(batch_size=4, learning_starts=0, train_freq=1000))
+    obs, next_obs = np.array([1.0, 0.0], np.float32), np.array([0.0, 1.0], np.float32)
+    agent.observe(Transition(obs, 2, 0.5, 0.25, next_obs))  # a 2-step SMDP transition, say
+    with torch.no_grad():
+        q = agent.online(torch.from_numpy(obs))[2]
+        target = 0.5 + 0.25 * agent.target(torch.from_numpy(next_obs)).max()
+    expected = float(torch.nn.functional.huber_loss(q, target))
+    assert agent.update() == pytest.approx(expected, rel=1e-6)
+
+
+def test_observe_schedules_updates_and_target_syncs():
+    agent = _linear_agent(DQNConfig(batch_size=2, learning_starts=10, train_freq=4, target_update=6))
+    losses = []
+    for i in range(24):
+        obs = np.array([i, 1.0], np.float32)
+        losses.append(agent.observe(Transition(obs, i % 3, 1.0, 0.9, obs)))
+    assert [i + 1 for i, loss in enumerate(losses) if loss is not None] == [12, 16, 20, 24]
+    assert agent.steps == 24 and agent.updates == 4
+    # synced at step 24, before that step's update: the target is one update behind
+    assert not torch.equal(agent.online.weight, agent.target.weight)
+
+
+# -- determinism and checkpoints -------------------------------------------------------------
+LEARNERS = {
+    "soc": lambda seed=0, **kw: SoCDQNCatch(size=24, seed=seed, config=QUICK, **kw),
+    "flat": lambda seed=0, **kw: FlatDQNCatch(size=24, seed=seed, config=QUICK, **kw),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(LEARNERS))
+def test_same_seed_same_curve_and_weights(kind):
+    global_state = torch.get_rng_state()
+    curves, learners = [], []
+    for _ in range(2):
+        learner = LEARNERS[kind](seed=3)
+        curve = []
+        for _ in range(3):
+            learner.train(150)
+            curve.append(learner.evaluate(100))
+        curves.append(curve)
+        learners.append(learner)
+    assert torch.equal(torch.get_rng_state(), global_state)  # building a learner leaves torch's RNG alone
+    assert curves[0] == curves[1]
+    assert _same_weights(*learners)
+    other = LEARNERS[kind](seed=4)
+    other.train(150)
+    assert not _same_weights(learners[0], other)
+
+
+@pytest.mark.parametrize("kind", sorted(LEARNERS))
+def test_save_load_continues_exactly(kind, tmp_path: Path):
+    uninterrupted, interrupted = LEARNERS[kind](), LEARNERS[kind]()
+    for learner in (uninterrupted, interrupted):
+        learner.train(257)  # mid-episode and, at asi=2, mid-interval
+        learner.evaluate(50)
+    path = tmp_path / "checkpoint.pkl"
+    interrupted.save(path)
+    del interrupted
+    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.pkl"]  # the temp file was renamed
+    resumed = type(uninterrupted).load(path)
+    for learner in (uninterrupted, resumed):
+        learner.train(300)
+    _assert_same_state(uninterrupted, resumed)
+    assert uninterrupted.evaluate(100) == resumed.evaluate(100)
+    obs = uninterrupted.env.reset(seed=0)[0]
+    assert uninterrupted.act(obs) == resumed.act(obs)
+    with pytest.raises(ValueError, match="checkpoint"):
+        (FlatDQNCatch if kind == "soc" else SoCDQNCatch).load(path)
+
+
+def test_evaluation_never_touches_training_streams():
+    a, b = LEARNERS["soc"](), LEARNERS["soc"]()
+    a.train(100)
+    a.evaluate(200)
+    a.train(100)
+    b.train(200)
+    assert _same_weights(a, b)
+    assert a.agents["high_0"].buffer.state_dict()["arrays"]["rewards"].tolist() == (
+        b.agents["high_0"].buffer.state_dict()["arrays"]["rewards"].tolist()
+    )
+
+
+# -- what the SoC agents learn from ------------------------------------------------------------
+@pytest.mark.parametrize(("asi", "comm_penalty"), [(2, None), (3, 0.05), (1, 0.2)])
+def test_smdp_high_agent_stores_one_transition_per_interval(asi, comm_penalty):
+    learner = SoCDQNCatch(size=24, asi=asi, comm_penalty=comm_penalty, seed=1, config=DQNConfig(learning_starts=10_000))
+    env = copy.deepcopy(learner.env)  # the training env just after its first reset
+    obs = copy.deepcopy(learner._obs)
+    steps = 2 * 23  # two whole episodes
+    learner.train(steps)
+    low, high = learner.low.buffer, learner.high.buffer
+    gamma_high, gamma_low = env.metadata["discounts"]["high_0"], env.metadata["discounts"]["low_0"]
+    assert (gamma_high, gamma_low) == (0.99, 0.65)
+    assert low.size == steps
+
+    # replay the stored actions by hand: messages change only at the decision steps
+    decisions = [t for t in range(23) if t % asi == 0]
+    intervals = [(t, min(t + asi, 23)) for t in decisions]
+    assert high.size == 2 * len(intervals)
+    penalty = 0.0 if comm_penalty is None else comm_penalty
+    box = env.config.bbox**2
+    k = 0
+    for episode in range(2):
+        if episode:
+            obs, _ = env.reset()
+        high_rewards, screens = [], [obs["high_0"]]
+        for t in range(23):
+            decision = t % asi == 0
+            if decision:
+                message = int(high.actions[k + t // asi])
+            action = int(low.actions[episode * 23 + t])
+            seen = int(obs["low_0"][box:].argmax())  # the one-hot message the low agent sees
+            next_obs, rewards, terminations, _, infos = env.step({"high_0": message, "low_0": action})
+            flat = infos["low_0"]["flat_reward"]
+            # the low agent: every step, the env's local observation and reward, gamma 0.65
+            i = episode * 23 + t
+            np.testing.assert_array_equal(low.obs[i], obs["low_0"])
+            np.testing.assert_array_equal(low.next_obs[i], next_obs["low_0"])
+            assert low.rewards[i] == np.float32(rewards["low_0"])
+            assert low.rewards[i] == pytest.approx(flat + 0.1 * (action == seen), abs=1e-6)
+            assert low.discounts[i] == np.float32(0.0 if terminations["low_0"] else gamma_low)
+            # the high agent's per-step reward, by hand: the penalty only at non-silent decisions
+            high_rewards.append(flat - penalty * (decision and message != SILENT))
+            assert rewards["high_0"] == pytest.approx(high_rewards[-1], abs=1e-6)
+            screens.append(next_obs["high_0"])
+            obs = next_obs
+        for j, (start, end) in enumerate(intervals):
+            expected = sum(gamma_high**n * high_rewards[start + n] for n in range(end - start))
+            discount = 0.0 if end == 23 else gamma_high ** (end - start)
+            assert high.rewards[k + j] == pytest.approx(expected, abs=1e-6)
+            assert high.discounts[k + j] == np.float32(discount)
+            np.testing.assert_array_equal(high.obs[k + j], screens[start])
+            np.testing.assert_array_equal(high.next_obs[k + j], screens[end])
+        k += len(intervals)
+    assert learner.env.action_space("high_0").n == (3 if comm_penalty is None else 4)
+
+
+def test_low_agent_rewards_include_the_comm_reward():
+    learner = SoCDQNCatch(size=24, comm_reward=0.5, seed=2, config=DQNConfig(learning_starts=10_000))
+    learner.train(200)
+    low = learner.low.buffer
+    box = learner.env.config.bbox**2
+    seen = low.obs[: low.size, box:].argmax(axis=1)  # the one-hot message in the low observation
+    followed = low.actions[: low.size] == seen
+    flat_zero = low.discounts[: low.size] != 0  # not the last step: the flat reward is 0
+    assert followed.any() and (~followed).any()
+    np.testing.assert_allclose(low.rewards[: low.size][followed & flat_zero], 0.5)
+    np.testing.assert_allclose(low.rewards[: low.size][~followed & flat_zero], 0.0)
+
+
+def test_comm_penalty_reports_comm_prob():
+    learner = SoCDQNCatch(size=24, asi=1, comm_penalty=0.05, seed=0, config=QUICK)
+    learner.train(300)
+    result = learner.evaluate(300)
+    assert 0.0 <= result.extra["comm_prob"] <= 1.0
+    assert result.episodes == 300 // 23
+    plain = SoCDQNCatch(size=24, seed=0, config=QUICK)
+    plain.train(100)
+    assert plain.evaluate(100).extra["comm_prob"] == 1.0
+    assert EVAL_EPSILON == 0.05
+
+
+# -- smoke runs and learning --------------------------------------------------------------------
+@pytest.mark.parametrize("size", [24, 84])
+@pytest.mark.parametrize("kind", sorted(LEARNERS))
+def test_smoke(kind, size):
+    make = SoCDQNCatch if kind == "soc" else FlatDQNCatch
+    learner = make(size=size, seed=0, config=QUICK)
+    learner.train(300)
+    assert learner.env_steps == 300
+    assert all(agent.updates > 0 for agent in learner.agents.values())
+    result = learner.evaluate(2 * size)
+    assert result.episodes == 2 * size // (size - 1) and -1.0 <= result.score <= 1.0
+    obs = learner.env.reset(seed=0)[0]
+    action = learner.act(obs, explore=True)
+    assert set(action) == {"high_0", "low_0"} if kind == "soc" else action in (0, 1, 2)
+    assert not math.isnan(result.steps_per_episode)
+
+
+@pytest.mark.parametrize("size", [24, 48, 84])
+def test_every_pixel_reaches_the_q_values(size):
+    # the unpadded Catch 24 net never saw the bottom rows, i.e. the paddle (see baselines/networks.py)
+    from baselines.networks import PaperQNetwork
+
+    torch.manual_seed(0)
+    net = PaperQNetwork((1, size, size), 3)
+    screens = torch.rand(4, 1, size, size, requires_grad=True)
+    net(screens).sum().backward()
+    assert (screens.grad.abs().sum(dim=(0, 1)) > 0).all()
+
+
+# Random play scores about -0.91 on Catch 24 (4.5% catches). Budgets measured on the 2-core
+# development machine with the paper's hyper-parameters (docs/learners_dqn.md).
+def test_soc_beats_random_on_catch_24_within_12_epochs():
+    learner = SoCDQNCatch(size=24, seed=1)
+    learner.train(12_000)
+    assert learner.evaluate(2_000).score > -0.75
+
+
+def test_flat_beats_random_on_catch_24_within_55_epochs():
+    # flat DQN needs the whole screen: it starts improving after about 40 epochs (seeds 0-2)
+    learner = FlatDQNCatch(size=24, seed=0)
+    learner.train(55_000)
+    assert learner.evaluate(2_000).score > -0.6
