@@ -15,7 +15,8 @@ Three parts (``--part``), each writing to ``docs/results/``:
 Runs go to a process pool (``--workers``, default 2 for a 2-core machine), each with
 ``torch.set_num_threads(1)``. ``--part plot`` redraws the figures from the CSVs.
 
-    python examples/compare_flat_dqn_sb3.py --part all --epochs 40
+    python examples/compare_flat_dqn_sb3.py --part all --epochs 60        # what docs/ shows
+    python examples/compare_flat_dqn_sb3.py --part curves --epochs 60 --seeds 3 4 5 --suffix _seeds345
 """
 
 from __future__ import annotations
@@ -230,14 +231,15 @@ def plot(csv_path: Path, title: str) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--part", choices=["speed", "curves", "soc", "all", "plot"], default="all")
-    parser.add_argument("--epochs", type=int, default=40)
+    parser.add_argument("--epochs", type=int, default=60)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--speed-steps", type=int, default=10_000)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--suffix", default="", help="appended to the curve files' names, e.g. _seeds345")
     args = parser.parse_args()
     parts = ["speed", "curves", "soc"] if args.part == "all" else [args.part]
-    curves_csv = RESULTS / "flat_dqn_vs_sb3_catch24.csv"
-    soc_csv = RESULTS / "soc_vs_flat_catch24.csv"
+    curves_csv = RESULTS / f"flat_dqn_vs_sb3_catch24{args.suffix}.csv"
+    soc_csv = RESULTS / f"soc_vs_flat_catch24{args.suffix}.csv"
     if "speed" in parts:
         # one at a time: a speed measurement must have the machine to itself
         rows = [run_speed(which, args.speed_steps) for which in ("flat_dqn", "sb3_dqn", "flat_dqn", "sb3_dqn")]
@@ -264,9 +266,9 @@ def main() -> None:
                 with open(curves_csv) as f:
                     flat = [r for r in csv.DictReader(f) if r["learner"] == "flat_dqn"]
             _write_csv(soc_csv, [r for (n, _), rows in results.items() if n == "soc_dqn" for r in rows] + flat)
-    if "curves" in parts or args.part == "plot":
+    if "curves" in parts or (args.part == "plot" and curves_csv.exists()):
         plot(curves_csv, "Flat Catch 24x24: our DQN vs SB3's, same network and settings")
-    if "soc" in parts or args.part == "plot":
+    if "soc" in parts or (args.part == "plot" and soc_csv.exists()):
         plot(soc_csv, "Catch 24x24: SoC (high + low DQN) vs flat DQN")
 
 
