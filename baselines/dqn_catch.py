@@ -51,9 +51,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import pickle
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -62,6 +60,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from baselines.atomic import atomic_writer
 from baselines.dqn import DQNAgent, DQNConfig, Transition
 from baselines.evaluation import evaluate_flat
 from baselines.learner import EvalResult, Learner
@@ -154,16 +153,8 @@ class _CatchDQNLearner(Learner):
             "act_rng": self._act_rng.bit_generator.state,
             "loop": self._loop_state(),
         }
-        path = Path(path)
-        handle, temp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-        try:
-            with os.fdopen(handle, "wb") as f:
-                pickle.dump(checkpoint, f, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(temp, path)
-        except BaseException:
-            if os.path.exists(temp):
-                os.unlink(temp)
-            raise
+        with atomic_writer(path, "wb") as handle:
+            pickle.dump(checkpoint, handle, protocol=pickle.HIGHEST_PROTOCOL)
 
     @classmethod
     def load(cls, path: str | Path, device: str | None = None) -> _CatchDQNLearner:

@@ -14,15 +14,14 @@ fresh core env seeded ``eval_seed_base + k``; ``eval_seed_base`` defaults to
 
 from __future__ import annotations
 
-import os
 import pickle
-import tempfile
 from abc import abstractmethod
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from baselines.atomic import atomic_writer
 from baselines.learner import EvalResult, Learner
 from soc_envs.aggregators import argmax_random_ties
 from soc_envs.core import pac_boy
@@ -110,18 +109,8 @@ def sequential_update(
 
 def atomic_write(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (a temp file in the same folder, then ``os.replace``)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_writer(path, "wb") as handle:
+        handle.write(data)
 
 
 class PacBoyEnvs:

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import pickle
 import random
 import tempfile
@@ -57,6 +56,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import soc_envs  # noqa: F401  (registers the flat views)
+from baselines.atomic import atomic_writer
 from baselines.evaluation import evaluate_flat
 from baselines.learner import EvalResult, Learner
 from baselines.popart import PopArtDQN
@@ -413,24 +413,13 @@ class SB3DQNLearner(Learner):
 
     def save(self, path: str | Path) -> None:
         """Write a checkpoint (one zip file) atomically: a temporary file in the same folder, then a rename."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory() as tmp:
             self.model.save(Path(tmp) / "model.zip")
             self.model.save_replay_buffer(Path(tmp) / "replay_buffer.pkl")
-            fd, partial = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-            try:
-                with os.fdopen(fd, "wb") as file:
-                    with zipfile.ZipFile(file, "w") as archive:
-                        archive.writestr("learner.pkl", pickle.dumps(self._state(), protocol=pickle.HIGHEST_PROTOCOL))
-                        archive.write(Path(tmp) / "model.zip", "model.zip", zipfile.ZIP_STORED)
-                        archive.write(Path(tmp) / "replay_buffer.pkl", "replay_buffer.pkl", zipfile.ZIP_DEFLATED, 1)
-                    file.flush()
-                    os.fsync(file.fileno())
-                os.replace(partial, path)
-            except BaseException:
-                Path(partial).unlink(missing_ok=True)
-                raise
+            with atomic_writer(path, "wb", make_parents=True) as file, zipfile.ZipFile(file, "w") as archive:
+                archive.writestr("learner.pkl", pickle.dumps(self._state(), protocol=pickle.HIGHEST_PROTOCOL))
+                archive.write(Path(tmp) / "model.zip", "model.zip", zipfile.ZIP_STORED)
+                archive.write(Path(tmp) / "replay_buffer.pkl", "replay_buffer.pkl", zipfile.ZIP_DEFLATED, 1)
 
     @classmethod
     def load(cls, path: str | Path, device: str | None = None) -> SB3DQNLearner:

@@ -12,12 +12,12 @@ import fcntl
 import io
 import json
 import math
-import os
-import tempfile
 from collections.abc import Iterable
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+from baselines.atomic import atomic_writer
 
 BASE_COLUMNS = (
     "experiment",
@@ -38,18 +38,8 @@ DONE_FILE = "done"
 
 def write_atomic(path: Path, text: str) -> None:
     """Replace ``path`` with ``text`` atomically (temp file in the same folder, fsync, rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_writer(path, "w", make_parents=True, newline="") as handle:
+        handle.write(text)
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
