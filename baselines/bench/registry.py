@@ -10,6 +10,7 @@ from baselines.learner import Learner
 LEARNERS: dict[str, str] = {
     "soc_tabular": "baselines.soc_tabular:SoCTabularPacBoy",
     "linear": "baselines.linear_q:LinearQPacBoy",
+    "linear_catch": "baselines.linear_q_catch:LinearQCatch",
     "dqn_clipped": "baselines.sb3_dqn:SB3DQNLearner",
     "dqn_scaled": "baselines.sb3_dqn:SB3DQNLearner",
     "soc_dqn": "baselines.dqn_catch:SoCDQNCatch",
