@@ -17,6 +17,7 @@ Runs go to a process pool (``--workers``, default 2 for a 2-core machine), each 
 
     python examples/compare_flat_dqn_sb3.py --part all --epochs 60        # what docs/ shows
     python examples/compare_flat_dqn_sb3.py --part curves --epochs 60 --seeds 3 4 5 --suffix _seeds345
+    python examples/compare_flat_dqn_sb3.py --part agreement   # pools every curve file: statistics + figure
 """
 
 from __future__ import annotations
@@ -228,9 +229,80 @@ def plot(csv_path: Path, title: str) -> None:
     print("wrote", png)
 
 
+def _per_seed(rows: list[dict], last: int = 10) -> dict[str, dict[int, dict[str, float]]]:
+    """learner -> seed -> {auc: mean score over all epochs, final: mean over the last ``last``, takeoff}.
+
+    ``takeoff`` is the first epoch whose score is above 0 (the epoch count if never).
+    """
+    curves: dict[str, dict[int, dict[int, float]]] = {}
+    for r in rows:
+        curves.setdefault(r["learner"], {}).setdefault(int(r["seed"]), {})[int(r["epoch"])] = float(r["score"])
+    out: dict[str, dict[int, dict[str, float]]] = {}
+    for name, seeds in curves.items():
+        for seed, by_epoch in seeds.items():
+            scores = np.array([by_epoch[e] for e in sorted(by_epoch)])
+            above = np.flatnonzero(scores > 0)
+            out.setdefault(name, {})[seed] = {
+                "auc": float(scores.mean()),
+                "final": float(scores[-last:].mean()),
+                "takeoff": float(above[0] if len(above) else len(scores)),
+            }
+    return out
+
+
+def permutation_p_value(a: np.ndarray, b: np.ndarray, rounds: int = 100_000, seed: int = 0) -> float:
+    """Two-sided p-value of the difference of means of ``a`` and ``b`` under random relabelling."""
+    rng = np.random.default_rng(seed)
+    pooled = np.concatenate([a, b])
+    observed = abs(a.mean() - b.mean())
+    perms = rng.permuted(np.tile(pooled, (rounds, 1)), axis=1)
+    diffs = np.abs(perms[:, : len(a)].mean(axis=1) - perms[:, len(a) :].mean(axis=1))
+    return float((np.sum(diffs >= observed - 1e-12) + 1) / (rounds + 1))
+
+
+def agreement(paths: list[Path]) -> None:
+    """Pool every flat-vs-SB3 curve file, compare per-seed statistics, write a Markdown table and a figure."""
+    rows: list[dict] = []
+    for path in paths:
+        with open(path) as f:
+            rows += list(csv.DictReader(f))
+    stats = _per_seed(rows)
+    ours, sb3 = stats["flat_dqn"], stats["sb3_dqn"]
+    lines = [
+        "# Our flat DQN vs SB3's DQN on flat Catch 24x24: do the curves agree within seed noise?",
+        "",
+        f"Files: {', '.join(p.name for p in paths)}. Same network, hyper-parameters and evaluation protocol",
+        "(1000 training steps then 1000 evaluation steps at epsilon 0.05 per epoch), 60 epochs;",
+        f"seeds {sorted(ours)} for ours, {sorted(sb3)} for SB3 (the seeds do not pair up: the two",
+        "learners draw their random numbers differently). Per seed: `auc` = mean score over the 60",
+        "epochs, `final` = mean over the last 10, `takeoff` = first epoch with a score above 0.",
+        "p = two-sided permutation test of the difference of the means over seeds (100k relabellings).",
+        "",
+        "| statistic | ours: mean +- s.d. over seeds | SB3: mean +- s.d. | difference | p |",
+        "|---|---|---|---|---|",
+    ]
+    for key in ("auc", "final", "takeoff"):
+        a = np.array([v[key] for v in ours.values()])
+        b = np.array([v[key] for v in sb3.values()])
+        lines.append(
+            f"| {key} | {a.mean():.3f} +- {a.std(ddof=1):.3f} | {b.mean():.3f} +- {b.std(ddof=1):.3f} "
+            f"| {a.mean() - b.mean():+.3f} | {permutation_p_value(a, b):.3f} |"
+        )
+    lines += ["", "| seed | ours auc / final / takeoff | SB3 auc / final / takeoff |", "|---|---|---|"]
+    for seed in sorted(set(ours) | set(sb3)):
+        cell = lambda v: f"{v['auc']:.2f} / {v['final']:.2f} / {v['takeoff']:.0f}" if v else "-"  # noqa: E731
+        lines.append(f"| {seed} | {cell(ours.get(seed))} | {cell(sb3.get(seed))} |")
+    out = RESULTS / "flat_dqn_vs_sb3_catch24_agreement.md"
+    out.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    pooled = RESULTS / "flat_dqn_vs_sb3_catch24_all.csv"
+    _write_csv(pooled, rows)
+    plot(pooled, f"Flat Catch 24x24: our DQN vs SB3's ({len(ours)} + {len(sb3)} seeds)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=["speed", "curves", "soc", "all", "plot"], default="all")
+    parser.add_argument("--part", choices=["speed", "curves", "soc", "all", "plot", "agreement"], default="all")
     parser.add_argument("--epochs", type=int, default=60)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--speed-steps", type=int, default=10_000)
@@ -266,6 +338,9 @@ def main() -> None:
                 with open(curves_csv) as f:
                     flat = [r for r in csv.DictReader(f) if r["learner"] == "flat_dqn"]
             _write_csv(soc_csv, [r for (n, _), rows in results.items() if n == "soc_dqn" for r in rows] + flat)
+    if args.part == "agreement":
+        agreement(sorted(p for p in RESULTS.glob("flat_dqn_vs_sb3_catch24*.csv") if not p.stem.endswith("_all")))
+        return
     if "curves" in parts or (args.part == "plot" and curves_csv.exists()):
         plot(curves_csv, "Flat Catch 24x24: our DQN vs SB3's, same network and settings")
     if "soc" in parts or (args.part == "plot" and soc_csv.exists()):

@@ -21,7 +21,7 @@ from baselines.evaluation import evaluate_flat  # noqa: E402
 from baselines.learner import run_epochs  # noqa: E402
 from baselines.networks import PaperQNetwork  # noqa: E402
 from baselines.popart import PopArtDQN  # noqa: E402
-from baselines.sb3_dqn import ClippedReward, SB3DQNLearner  # noqa: E402
+from baselines.sb3_dqn import VARIANTS, ClippedReward, SB3DQNLearner  # noqa: E402
 from baselines.sb3_extractors import paper_policy_kwargs  # noqa: E402
 
 torch.set_num_threads(1)
@@ -298,14 +298,14 @@ def test_smoke_run(tmp_path, variant, env):
 
 
 @pytest.mark.slow
-def test_dqn_clipped_beats_random_on_catch():
-    """DQN-clipped (paper settings, ``learning_starts=500``) learns within a CI budget.
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_beats_random_on_catch_24(variant):
+    """Both SB3 baselines (paper settings) leave random play on Catch 24 within a CI budget.
 
-    On Catch 13x13, the smallest screen the paper's 24/48 filters accept: random scores
-    -0.85 there, DQN-clipped -0.12, -0.58, -0.34, -0.28 after 12k steps (seeds 0-3). On Catch 24x24 it
-    stays at the random level (-0.91) for at least 20k steps (docs/learners_sb3.md), far
-    beyond a CI budget.
+    Random play scores -0.91 there. Measured with seed 0 (2000 evaluation steps every 5k
+    training steps, docs/learners_sb3.md): DQN-clipped -0.47 at 40k, 0.51 at 45k, 0.86 at
+    50k; DQN-scaled -0.86 at 40k, -0.44 at 45k, -0.28 at 50k, 0.51 at 55k.
     """
-    learner = SB3DQNLearner("dqn_clipped", "catch", seed=0, size=13, learning_starts=500)
-    (record,) = run_epochs(learner, epochs=1, train_steps=12_000, eval_steps=2_000)
-    assert record.episodes == 2_000 // 12 and record.score > -0.7
+    learner = SB3DQNLearner(variant, "catch", seed=0, size=24)
+    (record,) = run_epochs(learner, epochs=1, train_steps=50_000, eval_steps=2_000)
+    assert record.episodes == 2_000 // 23 and record.score > -0.6
