@@ -8,7 +8,12 @@ from __future__ import annotations
 
 import gymnasium
 
-PETTINGZOO_IDS = {"soc/catch-v0": "soc_envs.catch_v0", "soc/pac-boy-v0": "soc_envs.pac_boy_v0"}
+PETTINGZOO_IDS = {
+    "soc/catch-v0": "soc_envs.catch_v0",
+    "soc/pac-boy-v0": "soc_envs.pac_boy_v0",
+    "soc/fruit-collection-v0": "soc_envs.fruit_collection_v0",
+    "soc/falling-fruit-v0": "soc_envs.falling_fruit_v0",
+}
 GYMNASIUM_IDS = {
     "soc_envs/Catch-v0": "soc_envs.envs.flat:CatchFlatEnv",
     "soc_envs/PacBoy-v0": "soc_envs.envs.flat:PacBoyFlatEnv",

@@ -12,6 +12,8 @@ import numpy as np
 from soc_envs.core import catch
 from soc_envs.core import pac_boy_maze as maze
 from soc_envs.core.catch import CatchConfig, CatchState
+from soc_envs.core.falling_fruit import FallingFruitConfig, FallingFruitState
+from soc_envs.core.fruit_collection import FruitCollectionConfig, FruitCollectionState
 from soc_envs.core.pac_boy import PacBoyState
 
 BACKGROUND = (12, 12, 20)
@@ -109,6 +111,60 @@ def pac_boy_ansi(state: PacBoyState) -> str:
     cell = state.pacboy[0]
     y, x = maze.CELL_Y[cell], maze.CELL_X[cell]
     grid[y][x] = "X" if grid[y][x] == "G" else "P"
+    return "\n".join("".join(row) for row in grid) + "\n"
+
+
+def fruit_collection_rgb(config: FruitCollectionConfig, state: FruitCollectionState) -> np.ndarray:
+    """uint8[N * CELL, N * CELL, 3] picture of env 0: grid lines, fruits left, the robot."""
+    n = config.size
+    frame = np.zeros((n * CELL, n * CELL, 3), dtype=np.uint8)
+    frame[:] = BACKGROUND
+    frame[::CELL] = MESSAGE_OFF
+    frame[:, ::CELL] = MESSAGE_OFF
+    fruit_mask = _disc(CELL, CELL * 0.3)
+    for j in np.flatnonzero(state.present[0]):
+        y, x = int(state.fruit_y[0, j]) * CELL, int(state.fruit_x[0, j]) * CELL
+        frame[y : y + CELL, x : x + CELL][fruit_mask] = FRUIT
+    y, x = int(state.robot_y[0]) * CELL, int(state.robot_x[0]) * CELL
+    frame[y : y + CELL, x : x + CELL][_disc(CELL, CELL * 0.42)] = PACBOY
+    return frame
+
+
+def fruit_collection_ansi(config: FruitCollectionConfig, state: FruitCollectionState) -> str:
+    """Text picture of env 0: ``R`` robot, ``*`` fruit, ``.`` empty."""
+    grid = [["."] * config.size for _ in range(config.size)]
+    for j in np.flatnonzero(state.present[0]):
+        grid[int(state.fruit_y[0, j])][int(state.fruit_x[0, j])] = "*"
+    grid[int(state.robot_y[0])][int(state.robot_x[0])] = "R"
+    return "\n".join("".join(row) for row in grid) + "\n"
+
+
+def falling_fruit_rgb(config: FallingFruitConfig, state: FallingFruitState) -> np.ndarray:
+    """uint8[H * CELL, W * CELL, 3] picture of env 0: fruit, body (white), basket (green)."""
+    h, w = config.height, config.width
+    frame = np.zeros((h * CELL, w * CELL, 3), dtype=np.uint8)
+    frame[:] = BACKGROUND
+    y, x = int(state.fruit_y[0]) * CELL, int(state.fruit_x[0]) * CELL
+    frame[y : y + CELL, x : x + CELL][_disc(CELL, CELL * 0.35)] = BALL
+    bottom = (h - 1) * CELL
+    body, basket = int(state.body_x[0]), int(state.basket_x[0])
+    arm_row = bottom + CELL // 2
+    lo, hi = sorted((body, basket))
+    frame[arm_row - 1 : arm_row + 2, lo * CELL + CELL // 2 : hi * CELL + CELL // 2 + 1] = PADDLE
+    frame[bottom + CELL // 3 : bottom + CELL, body * CELL + 3 : (body + 1) * CELL - 3] = PADDLE
+    frame[bottom : bottom + CELL // 3, basket * CELL + 1 : (basket + 1) * CELL - 1] = BOX
+    return frame
+
+
+def falling_fruit_ansi(config: FallingFruitConfig, state: FallingFruitState) -> str:
+    """Text picture of env 0: ``o`` fruit, ``B`` body, ``u`` basket, ``U`` basket on the body, ``@`` caught."""
+    grid = [["."] * config.width for _ in range(config.height)]
+    bottom = grid[config.height - 1]
+    body, basket = int(state.body_x[0]), int(state.basket_x[0])
+    bottom[body] = "B"
+    bottom[basket] = "U" if basket == body else "u"
+    fy, fx = int(state.fruit_y[0]), int(state.fruit_x[0])
+    grid[fy][fx] = "@" if fy == config.height - 1 and fx == basket else "o"
     return "\n".join("".join(row) for row in grid) + "\n"
 
 

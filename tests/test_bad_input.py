@@ -17,7 +17,7 @@ import pytest
 from gymnasium import spaces
 
 import soc_envs  # noqa: F401 - registers the flat envs
-from soc_envs import catch_v0, pac_boy_v0
+from soc_envs import catch_v0, falling_fruit_v0, fruit_collection_v0, pac_boy_v0
 from soc_envs.envs.flat import CatchFlatEnv, PacBoyFlatEnv
 
 SEED = 17
@@ -30,12 +30,22 @@ PARALLEL: dict[str, Callable[[], Any]] = {
     "catch_sum": lambda: catch_v0.parallel_env(size=8, bbox=5, aggregator="sum"),
     "pac_boy": lambda: pac_boy_v0.parallel_env(max_cycles=10),
     "pac_boy_q": lambda: pac_boy_v0.parallel_env(action_type="q_values", max_cycles=10),
+    "fruits": lambda: fruit_collection_v0.parallel_env(num_fruits=3, max_cycles=10),
+    "fruits_vote": lambda: fruit_collection_v0.parallel_env(num_fruits=3, aggregator="majority_vote", max_cycles=10),
+    "fruit_axes": lambda: fruit_collection_v0.parallel_env(decomposition="axes", max_cycles=10),
+    "falling": lambda: falling_fruit_v0.parallel_env(),
+    "falling_cyclic": lambda: falling_fruit_v0.parallel_env(decomposition="cyclic", height=6),
 }
 AEC: dict[str, Callable[[], Any]] = {
     "catch": lambda: catch_v0.env(size=8, bbox=5),
     "catch_sum": lambda: catch_v0.env(size=8, bbox=5, aggregator="sum"),
     "pac_boy": lambda: pac_boy_v0.env(max_cycles=4),
     "pac_boy_q": lambda: pac_boy_v0.env(action_type="q_values", max_cycles=4),
+    "fruits": lambda: fruit_collection_v0.env(num_fruits=3, max_cycles=6),
+    "fruit_axes": lambda: fruit_collection_v0.env(decomposition="axes", max_cycles=6),
+    "fruits_vote": lambda: fruit_collection_v0.env(num_fruits=3, aggregator="majority_vote", max_cycles=6),
+    "falling": lambda: falling_fruit_v0.env(height=6),
+    "falling_cyclic": lambda: falling_fruit_v0.env(decomposition="cyclic", height=6),
 }
 
 
@@ -225,6 +235,12 @@ TARGETS = [
     ("pac_boy", "ghost_1", ["negative", "n", "float", "str"]),
     ("pac_boy_q", "fruit", BOX_KINDS),
     ("pac_boy_q", "ghost_0", ["short", "nan", "inf", "str"]),
+    ("fruits", "fruit", BOX_KINDS),
+    ("fruits_vote", "fruit", DISCRETE_KINDS),
+    ("fruit_axes", "horizontal_0", DISCRETE_KINDS),
+    ("fruit_axes", "vertical_0", ["negative", "n", "float"]),
+    ("falling", "body_0", DISCRETE_KINDS),
+    ("falling_cyclic", "arm_0", DISCRETE_KINDS),
 ]
 ACTION_CASES = [(env, target, kind) for env, target, kinds in TARGETS for kind in kinds]
 ACTION_IDS = [f"{env}-{target}-{kind}" for env, target, kind in ACTION_CASES]
@@ -601,6 +617,34 @@ PAC_BOY_CONFIGS = [
     ({"fruit_reward": None}, TypeError, "fruit_reward must be a number"),
     ({"max_cycles": 1.5}, TypeError, MAX_CYCLES_TYPE),
 ]
+FRUIT_COLLECTION_CONFIGS = [
+    ({"num_fruits": 0}, ValueError, "num_fruits must be >= 1, got 0"),
+    ({"num_fruits": 100}, ValueError, r"num_fruits \(100\) must be < size \* size \(100\)"),
+    ({"size": 1}, ValueError, "size must be >= 2"),
+    ({"decomposition": "rows"}, ValueError, r"decomposition must be one of \('per_fruit', 'axes'\)"),
+    ({"decomposition": "axes", "num_fruits": 2}, ValueError, "the axes decomposition needs num_fruits=1, got 2"),
+    ({"decomposition": "axes", "aggregator": "sum"}, ValueError, "needs an ActionProduct of shape"),
+    ({"aggregator": "product"}, TypeError, "missing 1 required positional argument"),
+    ({"max_cycles": 0}, ValueError, MAX_CYCLES_LOW),
+    ({"render_mode": "x"}, ValueError, "render_mode must be None or one of"),
+    ({"num_fruits": 2.0}, TypeError, "num_fruits must be an int, got float"),
+    ({"size": "10"}, TypeError, "size must be an int, got str"),
+    ({"decomposition": 1}, TypeError, "decomposition must be a str"),
+    ({"decomposition": "axes", "aggregator": 3}, TypeError, "aggregator must be a name or an Aggregator"),
+]
+FALLING_FRUIT_CONFIGS = [
+    ({"decomposition": "flat"}, ValueError, r"decomposition must be one of \('acyclic', 'cyclic'\)"),
+    ({"width": 1}, ValueError, "width must be >= 2, got 1"),
+    ({"height": 1}, ValueError, "height must be >= 2"),
+    ({"reach": -1}, ValueError, "reach must be >= 0"),
+    ({"reach": 10}, ValueError, r"reach \(10\) must be < width \(10\)"),
+    ({"max_cycles": 0}, ValueError, MAX_CYCLES_LOW),
+    ({"aggregator": "sum"}, ValueError, "falling fruit needs an ActionProduct of shape"),
+    ({"render_mode": "x"}, ValueError, "render_mode must be None or one of"),
+    ({"width": 5.0}, TypeError, "width must be an int, got float"),
+    ({"reach": "2"}, TypeError, "reach must be an int"),
+    ({"aggregator": 3}, TypeError, "aggregator must be a name or an Aggregator"),
+]
 CATCH_FLAT_CONFIGS = [
     ({"size": 4}, ValueError, "size must be >= 5, got 4"),
     ({"max_steps": 0}, ValueError, "max_steps must be >= 1"),
@@ -623,6 +667,10 @@ CONFIG_CASES = (
     + [(catch_v0.env, *c) for c in CATCH_CONFIGS]
     + [(pac_boy_v0.parallel_env, *c) for c in PAC_BOY_CONFIGS]
     + [(pac_boy_v0.env, *c) for c in PAC_BOY_CONFIGS]
+    + [(fruit_collection_v0.parallel_env, *c) for c in FRUIT_COLLECTION_CONFIGS]
+    + [(fruit_collection_v0.env, *c) for c in FRUIT_COLLECTION_CONFIGS]
+    + [(falling_fruit_v0.parallel_env, *c) for c in FALLING_FRUIT_CONFIGS]
+    + [(falling_fruit_v0.env, *c) for c in FALLING_FRUIT_CONFIGS]
     + [(lambda **kw: gymnasium.make("soc_envs/Catch-v0", **kw), *c) for c in CATCH_FLAT_CONFIGS]
     + [(lambda **kw: gymnasium.make("soc_envs/PacBoy-v0", **kw), *c) for c in PAC_BOY_FLAT_CONFIGS]
 )
@@ -631,6 +679,10 @@ CONFIG_KINDS = (
     + ["catch-aec"] * len(CATCH_CONFIGS)
     + ["pac_boy-parallel"] * len(PAC_BOY_CONFIGS)
     + ["pac_boy-aec"] * len(PAC_BOY_CONFIGS)
+    + ["fruit_collection-parallel"] * len(FRUIT_COLLECTION_CONFIGS)
+    + ["fruit_collection-aec"] * len(FRUIT_COLLECTION_CONFIGS)
+    + ["falling_fruit-parallel"] * len(FALLING_FRUIT_CONFIGS)
+    + ["falling_fruit-aec"] * len(FALLING_FRUIT_CONFIGS)
     + ["catch-flat"] * len(CATCH_FLAT_CONFIGS)
     + ["pac_boy-flat"] * len(PAC_BOY_FLAT_CONFIGS)
 )
@@ -646,7 +698,7 @@ def test_invalid_configuration(factory, kwargs, error, match):
             factory(**kwargs)
 
 
-@pytest.mark.parametrize("module", [catch_v0, pac_boy_v0])
+@pytest.mark.parametrize("module", [catch_v0, pac_boy_v0, fruit_collection_v0, falling_fruit_v0])
 @pytest.mark.parametrize(("value", "error"), [(0, ValueError), (2.5, TypeError)])
 def test_max_cycles_errors_name_max_cycles(module, value, error):
     """The user passed max_cycles: the message should say max_cycles, not the core's max_steps."""

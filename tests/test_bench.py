@@ -67,6 +67,8 @@ def test_every_experiment_runs_at_smoke_budget(name, tmp_path):
         assert experiment.sweep in header
     if name == "catch_comm_penalty":
         assert all(0.0 <= float(r["comm_prob"]) <= 1.0 for r in rows)
+    if experiment.kind == "score_steps":  # fruit collection: the shortest tour of the evaluation games
+        assert all(float(r["optimal_steps"]) >= 1 for r in rows if r["episodes"] != "0")
     assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 1000
     report = (tmp_path / "report.md").read_text()
     assert "## The paper's claims" in report and "## Machine and versions" in report

@@ -75,6 +75,8 @@ def test_catch_claim_is_supported_only_when_soc_is_clearly_faster():
     assert verdict[1].startswith("supported")
     same = rows_for("soc", [[0.0, 0.1]]) + rows_for("flat", [[0.0, 0.1]])
     assert check_claims(experiment, same)[0][1].startswith("not supported")
+    random_play = rows_for("soc", [[-0.9, -0.8]]) + rows_for("flat", [[-0.95, -0.9]])
+    assert check_claims(experiment, random_play)[0][1].startswith("inconclusive: neither has left random play")
 
 
 def test_pac_boy_claims_use_the_upper_bound():
@@ -101,3 +103,22 @@ def test_sweep_summaries_carry_the_swept_value():
     summaries = experiment_summaries(experiment, rows)
     assert [s.params["comm_reward"] for s in summaries] == [m.params["comm_reward"] for m in experiment.methods]
     assert check_claims(experiment, rows)[0][1].startswith("supported")
+
+
+@pytest.mark.parametrize(
+    ("finals", "comm_probs", "verdict"),
+    [
+        ({0.0: 0.9, 0.01: 0.85, 0.05: 0.5}, {0.0: 0.9, 0.01: 0.2, 0.05: 0.05}, "supported"),
+        ({0.0: 0.9, 0.01: 0.85, 0.05: 0.5}, {0.0: 0.9, 0.01: 0.6, 0.05: 0.05}, "not supported"),
+        ({0.0: -0.7, 0.01: 0.1, 0.05: -0.2}, {0.0: 0.6, 0.01: 0.2, 0.05: 0.05}, "inconclusive"),
+    ],
+)
+def test_penalty_claim_needs_near_optimal_play_with_much_less_communication(finals, comm_probs, verdict):
+    experiment = EXPERIMENTS["catch_comm_penalty"]
+    rows = []
+    for method in experiment.methods:
+        value = method.params["comm_penalty"]
+        if value in finals:
+            rows += rows_for(method.name, [[finals[value]]], comm_prob=comm_probs[value])
+    (claim,) = check_claims(experiment, rows)
+    assert claim[1].startswith(verdict + ":")

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from soc_envs import catch_v0, pac_boy_v0
-from soc_envs.aggregators import MajorityVote, Projection, SumQ
+from soc_envs import catch_v0, falling_fruit_v0, fruit_collection_v0, pac_boy_v0
+from soc_envs.aggregators import ActionProduct, MajorityVote, MaxQ, Projection, SumQ
 from soc_envs.core import catch, pac_boy
 from soc_envs.core.rng import BatchUniforms, generators_from_seeds
 
@@ -26,6 +26,15 @@ ENV_CASES: dict[str, Callable[[], Any]] = {
     "pac-boy-one-hot": lambda: pac_boy_v0.parallel_env(obs_type="one_hot"),
     "pac-boy-vote-epsilon": lambda: pac_boy_v0.parallel_env(aggregator=MajorityVote(epsilon=0.2)),
     "pac-boy-sum-epsilon": lambda: pac_boy_v0.parallel_env(obs_type="one_hot", aggregator=SumQ(epsilon=0.2)),
+    "fruits-5-sum": lambda: fruit_collection_v0.parallel_env(num_fruits=5),
+    "fruits-3-max-epsilon": lambda: fruit_collection_v0.parallel_env(num_fruits=3, aggregator=MaxQ(epsilon=0.3)),
+    "fruits-axes-epsilon": lambda: fruit_collection_v0.parallel_env(
+        decomposition="axes", aggregator=ActionProduct((3, 3), fruit_collection_v0.AXES_TABLE, epsilon=0.3)
+    ),
+    "falling-acyclic": lambda: falling_fruit_v0.parallel_env(),
+    "falling-cyclic-epsilon": lambda: falling_fruit_v0.parallel_env(
+        decomposition="cyclic", aggregator=ActionProduct((3, 3), falling_fruit_v0.FLAT_TABLE, epsilon=0.3)
+    ),
 }
 
 

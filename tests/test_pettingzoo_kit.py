@@ -18,7 +18,7 @@ from pettingzoo.test import (
 )
 
 import soc_envs  # noqa: F401 - registers the envs
-from soc_envs import catch_v0, pac_boy_v0
+from soc_envs import catch_v0, falling_fruit_v0, fruit_collection_v0, pac_boy_v0
 
 CATCH_CONFIGS = [
     {},
@@ -35,7 +35,20 @@ PAC_BOY_CONFIGS = [
     {"aggregator": "rank_vote", "obs_type": "one_hot"},
     {"max_cycles": 20},
 ]
-CASES = [(catch_v0, c) for c in CATCH_CONFIGS] + [(pac_boy_v0, c) for c in PAC_BOY_CONFIGS]
+FRUIT_COLLECTION_CONFIGS = [
+    {},
+    {"num_fruits": 5},
+    {"decomposition": "axes"},
+    {"num_fruits": 3, "aggregator": "majority_vote", "size": 4},
+    {"num_fruits": 2, "max_cycles": None},
+]
+FALLING_FRUIT_CONFIGS = [{}, {"decomposition": "cyclic"}, {"width": 5, "height": 3, "reach": 1, "max_cycles": 1}]
+CASES = (
+    [(catch_v0, c) for c in CATCH_CONFIGS]
+    + [(pac_boy_v0, c) for c in PAC_BOY_CONFIGS]
+    + [(fruit_collection_v0, c) for c in FRUIT_COLLECTION_CONFIGS]
+    + [(falling_fruit_v0, c) for c in FALLING_FRUIT_CONFIGS]
+)
 IDS = [f"{m.__name__.split('.')[-1]}-{c}" for m, c in CASES]
 
 
@@ -55,7 +68,7 @@ def test_seed(module, config):
     parallel_seed_test(functools.partial(module.parallel_env, **config), num_cycles=200)
 
 
-@pytest.mark.parametrize("module", [catch_v0, pac_boy_v0])
+@pytest.mark.parametrize("module", [catch_v0, pac_boy_v0, fruit_collection_v0, falling_fruit_v0])
 def test_render(module):
     render_test(module.env)
 
@@ -75,12 +88,33 @@ def test_max_cycles_pac_boy_with_every_fruit():
     max_cycles_test(full)
 
 
+def test_max_cycles_falling_fruit():
+    max_cycles_test(falling_fruit_v0)
+
+
+def test_max_cycles_fruit_collection_with_many_fruits():
+    # as for Pac-Boy: the median step count over possible_agents needs most fruit agents alive after 4 steps
+    many = types.SimpleNamespace(
+        parallel_env=functools.partial(fruit_collection_v0.parallel_env, num_fruits=20),
+        env=functools.partial(fruit_collection_v0.env, num_fruits=20),
+    )
+    max_cycles_test(many)
+
+
 @pytest.mark.parametrize(("module", "config"), CASES, ids=IDS)
 def test_state(module, config):
     state_test(module.env(**config), module.parallel_env(**config))
 
 
-@pytest.mark.parametrize(("env_id", "module"), [("soc/catch-v0", catch_v0), ("soc/pac-boy-v0", pac_boy_v0)])
+@pytest.mark.parametrize(
+    ("env_id", "module"),
+    [
+        ("soc/catch-v0", catch_v0),
+        ("soc/pac-boy-v0", pac_boy_v0),
+        ("soc/fruit-collection-v0", fruit_collection_v0),
+        ("soc/falling-fruit-v0", falling_fruit_v0),
+    ],
+)
 def test_registry(env_id, module):
     par = pettingzoo.make("parallel", env_id)
     assert isinstance(par, module.parallel_env().__class__)

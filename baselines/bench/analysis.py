@@ -109,20 +109,25 @@ def _by_name(summaries: list[MethodSummary]) -> dict[str, MethodSummary]:
     return {s.method: s for s in summaries}
 
 
+LEFT_RANDOM_CATCH = -0.6
+"""A Catch final score above this has clearly left random play (about -0.91 at 24 px, lower on larger screens)."""
+
+
 def _catch_soc_vs_flat(s: list[MethodSummary], claims: tuple[str, ...]) -> list[Verdict]:
     m = _by_name(s)
     soc, flat = m.get("soc"), m.get("flat")
     if soc is None or flat is None:
         return [(c, "inconclusive: a method is missing") for c in claims]
     margin = soc.auc_std + flat.auc_std
-    out = [
-        (
-            claims[0],
-            f"{'supported' if soc.auc > flat.auc + margin else 'not supported'}: "
-            f"mean score over epochs SoC {soc.auc:.2f} +- {soc.auc_std:.2f}"
-            f" vs flat {flat.auc:.2f} +- {flat.auc_std:.2f}",
-        )
-    ]
+    numbers = (
+        f"mean score over epochs SoC {soc.auc:.2f} +- {soc.auc_std:.2f} vs flat {flat.auc:.2f} +- {flat.auc_std:.2f}"
+        f"; final SoC {soc.final:.2f}, flat {flat.final:.2f}"
+    )
+    if max(soc.final, flat.final) <= LEFT_RANDOM_CATCH:
+        verdict = f"inconclusive: neither has left random play (final > {LEFT_RANDOM_CATCH}) at this budget: {numbers}"
+    else:
+        verdict = f"{'supported' if soc.auc > flat.auc + margin else 'not supported'}: {numbers}"
+    out = [(claims[0], verdict)]
     if len(claims) > 1:
         out.append(
             (
@@ -156,7 +161,13 @@ def _asi(s: list[MethodSummary], claims: tuple[str, ...]) -> list[Verdict]:
     slow = values[0][1].auc < best[1].auc
     rare = values[-1][1].final < best[1].final
     text = ", ".join(f"asi {v:g}: final {x.final:.2f} / mean {x.auc:.2f}" for v, x in values)
+    if best[1].final <= LEFT_RANDOM_CATCH:
+        return [(claims[0], f"inconclusive: no interval has left random play at this budget: {text}")]
     return [(claims[0], f"{'supported' if slow and rare else 'not supported'}: {text}")]
+
+
+NEAR_OPTIMAL_CATCH = 0.8
+"""A Catch final score at or above this counts as near-optimal (evaluation keeps epsilon 0.05, so 1 is out of reach)."""
 
 
 def _penalty(s: list[MethodSummary], claims: tuple[str, ...]) -> list[Verdict]:
@@ -164,12 +175,20 @@ def _penalty(s: list[MethodSummary], claims: tuple[str, ...]) -> list[Verdict]:
     if not values or values[0][0] != 0.0:
         return [(claims[0], "inconclusive: no run without penalty")]
     base = values[0][1]
+    text = ", ".join(f"penalty {v:g}: final {x.final:.2f}, comm prob {_number(x.comm_prob):.2f}" for v, x in values)
+    if max(x.final for _, x in values) < NEAR_OPTIMAL_CATCH:
+        verdict = f"inconclusive: no run is near-optimal (final >= {NEAR_OPTIMAL_CATCH}) at this budget: {text}"
+        return [(claims[0], verdict)]
+    # near-optimal with much less communication: a penalised run scoring near-optimally at
+    # under half the communication of the run without penalty
     good = [
         (v, x)
         for v, x in values[1:]
-        if x.comm_prob is not None and x.comm_prob < 0.5 and x.final >= base.final - 0.1 * abs(base.final) - 0.05
+        if x.comm_prob is not None
+        and base.comm_prob is not None
+        and x.comm_prob < 0.5 * base.comm_prob
+        and x.final >= NEAR_OPTIMAL_CATCH
     ]
-    text = ", ".join(f"penalty {v:g}: final {x.final:.2f}, comm prob {_number(x.comm_prob):.2f}" for v, x in values)
     return [(claims[0], f"{'supported' if good else 'not supported'}: {text}")]
 
 
@@ -226,6 +245,99 @@ CLAIM_CHECKS: dict[str, Callable[..., list[Verdict]]] = {
 }
 
 
+# -- the small examples (fruit collection, falling fruit): checks that need whole curves --------------
+
+
+def _mean_sd(table: np.ndarray) -> tuple[float, float]:
+    """Mean over epochs per seed, then mean and spread over seeds."""
+    per_seed = np.nanmean(table, axis=1)
+    return float(np.nanmean(per_seed)), float(np.nanstd(per_seed))
+
+
+def _fruit1(rows: list[dict[str, Any]], claims: tuple[str, ...]) -> list[Verdict]:
+    steps = curves(rows, "steps_per_episode")
+    if not {"flat", "per_fruit", "axes"} <= set(steps):
+        return [(c, "inconclusive: a method is missing") for c in claims]
+    (flat, flat_sd), (per, per_sd), (axes, axes_sd) = (_mean_sd(steps[m]) for m in ("flat", "per_fruit", "axes"))
+    optimal = curves(rows, "optimal_steps")
+    best = float(np.nanmean(optimal["axes"])) if "axes" in optimal else math.nan
+    faster = axes + axes_sd < flat - flat_sd
+    same = abs(per - flat) <= per_sd + flat_sd + 0.5
+    return [
+        (
+            claims[0],
+            f"{'supported' if faster else 'not supported'}: mean steps per episode over epochs axes "
+            f"{axes:.1f} +- {axes_sd:.1f} (optimal about {best:.1f}) vs flat {flat:.1f} +- {flat_sd:.1f}",
+        ),
+        (
+            claims[1],
+            f"{'supported' if same else 'not supported'}: mean steps per episode per_fruit {per:.1f} +- {per_sd:.1f} "
+            f"vs flat {flat:.1f} +- {flat_sd:.1f}",
+        ),
+    ]
+
+
+def _fruit5(rows: list[dict[str, Any]], claims: tuple[str, ...]) -> list[Verdict]:
+    score = curves(rows, "score")
+    steps = curves(rows, "steps_per_episode")
+    optimal = curves(rows, "optimal_steps")
+    if not {"flat_linear", "soc_sum", "soc_max"} <= set(score):
+        return [(c, "inconclusive: a method is missing") for c in claims]
+    auc = {m: _mean_sd(score[m]) for m in ("flat_linear", "soc_sum", "soc_max")}
+    best = max(("soc_sum", "soc_max"), key=lambda m: auc[m][0])
+    easier = auc[best][0] - auc[best][1] > auc["flat_linear"][0] + auc["flat_linear"][1]
+    final = {m: float(np.nanmean(steps[m][:, -1])) for m in steps if m.startswith("soc_")}
+    opt = float(np.nanmean(optimal["soc_max"][:, -1])) if "soc_max" in optimal else math.nan
+    closest = final["soc_max"] < final["soc_sum"] and final["soc_max"] <= 1.5 * opt
+    aucs = ", ".join(f"{m} {v:.2f} +- {sd:.2f}" for m, (v, sd) in auc.items())
+    return [
+        (claims[0], f"{'supported' if easier else 'not supported'}: mean share of episodes completed, {aucs}"),
+        (
+            claims[1],
+            f"{'supported' if closest else 'not supported'}: final steps per episode "
+            + ", ".join(f"{m} {v:.1f}" for m, v in final.items())
+            + f", optimal {opt:.1f}",
+        ),
+    ]
+
+
+def _falling_fruit(rows: list[dict[str, Any]], claims: tuple[str, ...]) -> list[Verdict]:
+    score = curves(rows, "score")
+    names = ("acyclic_parallel", "acyclic_descent", "cyclic_parallel", "cyclic_descent")
+    if not set(names) <= set(score):
+        return [(c, "inconclusive: a method is missing") for c in claims]
+    final = {m: (float(np.nanmean(score[m][:, -1])), float(np.nanstd(score[m][:, -1]))) for m in names}
+    auc = {m: _mean_sd(score[m])[0] for m in names}
+
+    def text(m: str) -> str:
+        return f"{m} final {final[m][0]:.2f} +- {final[m][1]:.2f} (mean over epochs {auc[m]:.2f})"
+
+    par, desc = final["acyclic_parallel"], final["acyclic_descent"]
+    stable = par[0] >= desc[0] - desc[1] - par[1] - 0.02
+    c_par, c_desc = final["cyclic_parallel"], final["cyclic_descent"]
+    fixed = c_desc[0] >= 0.9
+    tail = "; parallel learning did not fail here either" if c_par[0] >= c_desc[0] - c_desc[1] - c_par[1] else ""
+    return [
+        (
+            claims[0],
+            f"{'supported' if stable else 'not supported'}: {text('acyclic_parallel')} vs {text('acyclic_descent')}",
+        ),
+        (
+            claims[1],
+            f"{'consistent' if fixed else 'not supported'}: {text('cyclic_descent')} vs {text('cyclic_parallel')}"
+            f"{tail}",
+        ),
+    ]
+
+
+ROW_CLAIM_CHECKS: dict[str, Callable[[list[dict[str, Any]], tuple[str, ...]], list[Verdict]]] = {
+    "fruit1": _fruit1,
+    "fruit5": _fruit5,
+    "falling_fruit": _falling_fruit,
+}
+"""Claim checks that read the rows themselves (curves of several columns)."""
+
+
 def experiment_summaries(experiment: Experiment, rows: list[dict[str, Any]]) -> list[MethodSummary]:
     """:func:`summarise` with the experiment's method order and swept parameters."""
     order = [m.name for m in experiment.methods]
@@ -239,6 +351,8 @@ def check_claims(experiment: Experiment, rows: list[dict[str, Any]]) -> list[Ver
         return [(c, "inconclusive: no results") for c in claims]
     if experiment.name == "pacboy_transfer":
         return _transfer(rows, claims)
+    if experiment.name in ROW_CLAIM_CHECKS:
+        return ROW_CLAIM_CHECKS[experiment.name](rows, claims)
     check = CLAIM_CHECKS.get(experiment.name)
     if check is None:
         return [(c, "inconclusive: no check for this experiment") for c in claims]

@@ -67,7 +67,8 @@ class Experiment:
         methods: the curves.
         budgets: ``smoke``, ``quick`` and ``paper``.
         kind: how to plot it: "curves" (score vs epoch), "pac_boy" (score and steps, with
-            the upper bound), "sweep" (final score vs the swept parameter).
+            the upper bound), "sweep" (final score vs the swept parameter), "score_steps"
+            (score and steps per episode, with the optimal steps when measured).
         sweep: the swept parameter's name for ``kind="sweep"``.
         claims: the paper's claims this experiment tests, one line each.
         notes: decisions where the paper is silent.
@@ -193,3 +194,84 @@ EXPERIMENTS: dict[str, Experiment] = {
     )
 }
 """Every experiment by CLI name."""
+
+
+# -- the paper's small examples: fruit collection and falling fruit ----------------------------
+
+SMALL_BUDGETS = {
+    "smoke": Budget(epochs=2, train_steps=400, eval_steps=200, seeds=1),
+    # tabular learners on the numpy cores with 10 games per batch step: a run is ~10-20 s here
+    "quick": Budget(epochs=20, train_steps=10_000, eval_steps=2_000, seeds=3),
+    "paper": Budget(epochs=50, train_steps=20_000, eval_steps=10_000, seeds=5),
+}
+_TABULAR = {"lr": 1.0, "gamma": 0.9, "epsilon_initial": 0.1, "epsilon_final": 0.1, "num_envs": 10}
+_FALLING = {"lr": 0.2, "gamma": 0.9, "epsilon": 0.1, "num_envs": 10}
+_DESCENT = {"schedule": "coordinate_descent", "phase_steps": 25_000, "rounds": 4}
+
+SMALL_EXPERIMENTS = (
+    Experiment(
+        name="fruit1",
+        reproduces="Section 'Motivating examples' / 'Independent agents': fruit collection with one fruit, "
+        "flat tabular Q vs one agent per fruit vs the horizontal + vertical agents",
+        methods=(
+            Method("flat", "fruit_q", {**_TABULAR, "num_fruits": 1, "decomposition": "flat"}),
+            Method("per_fruit", "fruit_q", {**_TABULAR, "num_fruits": 1, "decomposition": "per_fruit"}),
+            Method("axes", "fruit_q", {**_TABULAR, "num_fruits": 1, "decomposition": "axes"}),
+        ),
+        budgets=SMALL_BUDGETS,
+        kind="score_steps",
+        claims=(
+            "the independent horizontal and vertical agents learn much faster than the flat agent",
+            "(from the state-space sizes) with one fruit the per-fruit agent is the flat problem and learns like it",
+        ),
+        notes="(decided) the paper runs no fruit-collection experiment; every method uses lr 1, gamma 0.9, "
+        "epsilon 0.1, 10 games per batch step, 100-step truncation; score = share of episodes that eat every fruit",
+    ),
+    Experiment(
+        name="fruit5",
+        reproduces="Section 'Motivating examples': fruit collection with 5 fruits, flat linear Q vs one agent per "
+        "fruit with the sum and the max aggregators",
+        methods=(
+            Method("flat_linear", "fruit_q", {**_TABULAR, "lr": 0.2, "num_fruits": 5, "decomposition": "flat"}),
+            Method("soc_sum", "fruit_q", {**_TABULAR, "num_fruits": 5, "decomposition": "per_fruit"}),
+            Method(
+                "soc_sum_gamma0.5",
+                "fruit_q",
+                {**_TABULAR, "gamma": 0.5, "num_fruits": 5, "decomposition": "per_fruit"},
+            ),
+            Method(
+                "soc_max", "fruit_q", {**_TABULAR, "num_fruits": 5, "decomposition": "per_fruit", "aggregator": "max"}
+            ),
+        ),
+        budgets=SMALL_BUDGETS,
+        kind="score_steps",
+        claims=(
+            "one agent per fruit makes the learning problem much easier than the flat one",
+            "with the max aggregator the agents go for the closest fruit, which correlates well with the "
+            "performance objective",
+        ),
+        notes="(decided) flat = linear Q on the one-hot (robot, fruit j) blocks of the fruits left (lr 0.2 = 1/n); "
+        "per-fruit agents share one table; gamma 0.9 except soc_sum_gamma0.5; 100-step truncation",
+    ),
+    Experiment(
+        name="falling_fruit",
+        reproduces="Section 'Stability': falling fruit, acyclic vs cyclic decomposition, parallel learning vs "
+        "grouped coordinate descent (and the flat agent)",
+        methods=(
+            Method("flat", "falling_fruit_q", {**_FALLING, "decomposition": "flat"}),
+            Method("acyclic_parallel", "falling_fruit_q", {**_FALLING, "decomposition": "acyclic"}),
+            Method("acyclic_descent", "falling_fruit_q", {**_FALLING, "decomposition": "acyclic", **_DESCENT}),
+            Method("cyclic_parallel", "falling_fruit_q", {**_FALLING, "decomposition": "cyclic"}),
+            Method("cyclic_descent", "falling_fruit_q", {**_FALLING, "decomposition": "cyclic", **_DESCENT}),
+        ),
+        budgets=SMALL_BUDGETS,
+        claims=(
+            "the acyclic decomposition learns stably in parallel (as well as agent by agent in topological order)",
+            "the cyclic decomposition has no parallel guarantee; a few rounds of grouped coordinate descent give "
+            "a fixed point",
+        ),
+        notes="(decided) the paper runs no falling-fruit experiment; W = H = 10, reach 2, lr 0.2, gamma 0.9, "
+        "epsilon 0.1 per agent; coordinate descent: 25k-step phases, body then arm, 4 rounds, then frozen",
+    ),
+)
+EXPERIMENTS.update({experiment.name: experiment for experiment in SMALL_EXPERIMENTS})

@@ -44,7 +44,11 @@ def git_commit(folder: Path | None = None) -> str | None:
 
 
 def machine() -> dict[str, Any]:
-    """CPU, cores, memory, OS and Python of this machine."""
+    """CPU, cores, memory, OS and Python of this machine, and its load when asked.
+
+    ``load_average_1min`` (os.getloadavg) is there because wall times mean little on a
+    shared machine: a load above the core count means the run did not have its cores.
+    """
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -64,4 +68,5 @@ def machine() -> dict[str, Any]:
         "memory_gib": memory_gib,
         "os": platform.platform(),
         "python": platform.python_version(),
+        "load_average_1min": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
     }

@@ -67,6 +67,22 @@ def plot_experiment(experiment: Experiment, rows: list[dict[str, Any]], out: Pat
         axes[0, 0].set(xlabel="epoch", ylabel="score per episode", title=title)
         axes[0, 1].set(xlabel="epoch", ylabel="steps per episode")
         axes[0, 0].legend()
+    elif experiment.kind == "score_steps":
+        steps = curves(rows, "steps_per_episode")
+        optimal = curves(rows, "optimal_steps")
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4), squeeze=False)
+        for method in order:
+            if method in score:
+                _band(axes[0, 0], score[method], method)
+                _band(axes[0, 1], steps[method], method)
+        if optimal:
+            shortest = min(t.shape[1] for t in optimal.values())
+            best = np.nanmean(np.concatenate([o[:, :shortest] for o in optimal.values()]))
+            axes[0, 1].axhline(best, color="black", linestyle="--", label="optimal (mean)")
+        axes[0, 0].set(xlabel="epoch", ylabel="episodes completed (score)", title=title, ylim=(-0.05, 1.05))
+        axes[0, 1].set(xlabel="epoch", ylabel="steps per episode")
+        axes[0, 0].legend()
+        axes[0, 1].legend()
     else:
         fig, axes = plt.subplots(1, 1, figsize=(5.5, 4), squeeze=False)
         for method in order:

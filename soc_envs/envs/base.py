@@ -62,6 +62,10 @@ class SoCParallelEnv(ParallelEnv):
     def _make_action_space(self, agent: str) -> spaces.Space:
         raise NotImplementedError
 
+    def dependency_graph(self) -> Any:
+        """The :class:`soc_envs.dependency.DependencyGraph` of this env's decomposition."""
+        raise NotImplementedError
+
     # -- seeding and the episode loop -------------------------------------------------
     def _seed(self, seed: int | None) -> None:
         self.np_random, self.np_random_seed = seeding.np_random(check_seed(seed))

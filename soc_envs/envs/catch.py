@@ -12,6 +12,7 @@ from soc_envs.aggregators import PARTIAL, Aggregator, Projection, make_aggregato
 from soc_envs.core import catch_soc
 from soc_envs.core._validate import check_int
 from soc_envs.core.catch import NUM_ACTIONS, CatchConfig
+from soc_envs.dependency import FLAT, AgentSpec, Decomposition, DependencyGraph
 from soc_envs.envs.base import SoCParallelEnv
 
 HIGH_AGENT, LOW_AGENT = "high_0", "low_0"
@@ -96,6 +97,10 @@ class CatchEnv(SoCParallelEnv):
             return spaces.Discrete(NUM_ACTIONS)
         return self.aggregator.agent_action_space(NUM_ACTIONS)
 
+    def dependency_graph(self) -> DependencyGraph:
+        """Cyclic: the low agent sees the high agent's message, the high agent sees the paddle the low agent moves."""
+        return decomposition_spec().graph()
+
     def state(self) -> np.ndarray:
         """uint8[1, N, N]: the global state, the whole screen (what ``high_0`` sees)."""
         if self._state is None:
@@ -154,3 +159,17 @@ class CatchEnv(SoCParallelEnv):
 
     def _ansi(self) -> str:
         return render.catch_ansi(self.config, self._state.game)
+
+
+def decomposition_spec() -> Decomposition:
+    """Catch's SoC model declared as data (paper, "Catch").
+
+    The high agent sees the screen (ball and paddle) and chooses messages; the low agent
+    sees the box (ball and paddle) and the message, and chooses the flat action, which
+    moves the paddle. Its reward depends on the message (the communication bonus).
+    """
+    agents = (
+        AgentSpec(HIGH_AGENT, {"ball", "paddle_x"}, {"ball", "paddle_x", "message"}, {"message"}),
+        AgentSpec(LOW_AGENT, {"ball", "paddle_x", "message"}, {"ball", "paddle_x", "message"}, {FLAT}),
+    )
+    return Decomposition("catch", agents, {"message": {"message"}, FLAT: {"paddle_x"}})

@@ -13,6 +13,7 @@ from soc_envs.core import pac_boy, pac_boy_soc
 from soc_envs.core import pac_boy_maze as maze
 from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.pac_boy import PacBoyConfig
+from soc_envs.dependency import FLAT, AgentSpec, Decomposition, DependencyGraph
 from soc_envs.envs.base import SoCParallelEnv
 
 FRUIT_AGENTS = [f"fruit_{i}" for i in range(maze.NUM_FRUITS)]
@@ -88,6 +89,10 @@ class PacBoyEnv(SoCParallelEnv):
         if isinstance(self.aggregator, Projection):
             return spaces.Discrete(maze.NUM_ACTIONS)
         return self.aggregator.agent_action_space(maze.NUM_ACTIONS)
+
+    def dependency_graph(self) -> DependencyGraph:
+        """Independent given the aggregator: every agent learns over the flat actions (ensemble RL)."""
+        return decomposition_spec().graph()
 
     def state(self) -> np.ndarray:
         """uint8[4, 11, 11]: the global state as the 4-channel binary image."""
@@ -177,3 +182,17 @@ def _resolve_aggregator(action_type: str | None, aggregator: str | Aggregator | 
     if action_type is not None and takes_votes != (action_type == "vote"):
         raise ValueError(f"action_type={action_type!r} does not match aggregator {agg!r}, which takes {agg.input_kind}")
     return agg
+
+
+def decomposition_spec() -> Decomposition:
+    """Pac-Boy's SoC model declared as data (paper, "Pac-Boy").
+
+    Every agent is an ensemble agent: its action part is the flat action, whose choice it
+    learns off-policy from the aggregator, so the others do not change its dynamics.
+    """
+    fruits = tuple(AgentSpec(a, {"pacboy"}, {"pacboy", f"fruit_{i}"}, {FLAT}) for i, a in enumerate(FRUIT_AGENTS))
+    ghosts = tuple(
+        AgentSpec(a, {"pacboy", f"ghost_{j}"}, {"pacboy", f"ghost_{j}"}, {FLAT}) for j, a in enumerate(GHOST_AGENTS)
+    )
+    drives = {FLAT: {"pacboy", *(f"fruit_{i}" for i in range(len(FRUIT_AGENTS)))}}
+    return Decomposition("pac_boy", fruits + ghosts, drives)
