@@ -65,6 +65,7 @@ from baselines.dqn import DQNAgent, DQNConfig, Transition
 from baselines.evaluation import evaluate_flat
 from baselines.learner import EvalResult, Learner
 from baselines.networks import LowAgentNetwork, PaperQNetwork
+from baselines.training_schedule import PARALLEL, make_schedule
 from soc_envs import catch_v0
 from soc_envs.core.catch import SILENT
 from soc_envs.envs.flat import CatchFlatEnv
@@ -199,6 +200,14 @@ class SoCDQNCatch(_CatchDQNLearner):
             ``low_config`` is None); its ``gamma`` is not used (the env's discounts are).
         low_config: the low agent's, if different.
         device: overrides the configs' ``device``.
+        schedule: ``"parallel"`` (the paper's: both agents learn at every step; warns,
+            since the SoC model is a cyclic dependency graph with no convergence guarantee,
+            though the paper finds it works in practice) or ``"coordinate_descent"`` (one
+            agent learns, high first, while the other only acts, for ``phase_steps`` env
+            steps, then the other; :mod:`baselines.training_schedule`). A frozen agent
+            stores no transitions, so its replay memory, clock and epsilon stand still.
+        phase_steps, rounds: of coordinate descent (see
+            :func:`baselines.training_schedule.make_schedule`).
     """
 
     name = "soc_dqn"
@@ -216,6 +225,9 @@ class SoCDQNCatch(_CatchDQNLearner):
         config: DQNConfig | None = None,
         low_config: DQNConfig | None = None,
         device: str | None = None,
+        schedule: str = PARALLEL,
+        phase_steps: int = 10_000,
+        rounds: int | None = None,
     ) -> None:
         super().__init__(seed)
         env_kwargs = dict(
@@ -227,9 +239,19 @@ class SoCDQNCatch(_CatchDQNLearner):
             high_gamma=high_gamma,
             low_gamma=low_gamma,
         )
-        self._kwargs = {**env_kwargs, "seed": seed, "config": config, "low_config": low_config, "device": device}
+        self._kwargs = {
+            **env_kwargs,
+            "seed": seed,
+            "config": config,
+            "low_config": low_config,
+            "device": device,
+            "schedule": schedule,
+            "phase_steps": phase_steps,
+            "rounds": rounds,
+        }
         self.env = catch_v0.parallel_env(**env_kwargs)
         self.eval_env = catch_v0.parallel_env(**env_kwargs)
+        self.schedule = make_schedule(schedule, self.env.dependency_graph(), None, phase_steps, rounds)
         discounts = self.env.metadata["discounts"]
         self.high_gamma, self.low_gamma = float(discounts[HIGH]), float(discounts[LOW])
         high_config = _with_device(config, device)
@@ -254,7 +276,8 @@ class SoCDQNCatch(_CatchDQNLearner):
         """Run ``steps`` env steps; both agents act, store their transitions and learn."""
         env, high, low = self.env, self.high, self.low
         high_rng, low_rng = self.explore_rngs[HIGH], self.explore_rngs[LOW]
-        for _ in range(steps):
+        for step in range(self.env_steps, self.env_steps + steps):
+            learning = self.schedule.learners(step)
             obs = self._obs
             if self._decision:
                 self._message = int(high.act(obs[HIGH][None], high.training_epsilon(), high_rng)[0])
@@ -263,9 +286,10 @@ class SoCDQNCatch(_CatchDQNLearner):
             next_obs, rewards, terminations, _, infos = env.step({HIGH: self._message, LOW: action})
             terminated = terminations[LOW]
             low_discount = 0.0 if terminated else self.low_gamma
-            low.observe(Transition(obs[LOW], action, rewards[LOW], low_discount, next_obs[LOW]))
+            if LOW in learning:
+                low.observe(Transition(obs[LOW], action, rewards[LOW], low_discount, next_obs[LOW]))
             info = infos[HIGH]
-            if info["interval_end"]:
+            if info["interval_end"] and HIGH in learning:
                 high_discount = 0.0 if terminated else self.high_gamma ** info["interval_length"]
                 reward = info["interval_reward"]
                 high.observe(Transition(self._interval_obs, self._message, reward, high_discount, next_obs[HIGH]))

@@ -295,3 +295,42 @@ def test_flat_beats_random_on_catch_24_within_55_epochs():
     learner = FlatDQNCatch(size=24, seed=0)
     learner.train(55_000)
     assert learner.evaluate(2_000).score > -0.6
+
+
+# -- training schedules (baselines.training_schedule) -------------------------------------------
+
+
+def test_parallel_learning_on_the_cyclic_soc_model_warns():
+    from baselines.training_schedule import CyclicParallelWarning
+
+    with pytest.warns(CyclicParallelWarning, match="cyclic"):
+        SoCDQNCatch(size=13, seed=0)
+
+
+def test_coordinate_descent_freezes_the_agent_whose_turn_it_is_not(tmp_path: Path):
+    small = DQNConfig(learning_starts=10, buffer_size=500, target_update=20)
+    kwargs = {"size": 13, "seed": 3, "config": small, "schedule": "coordinate_descent", "phase_steps": 60, "rounds": 1}
+    learner = SoCDQNCatch(**kwargs)
+    assert learner.schedule.groups == (("high_0",), ("low_0",))  # the graph's learning order
+
+    def clocks():
+        return learner.high.steps, learner.low.steps, [w.clone() for w in _weights(learner)]
+
+    learner.train(60)  # phase 0: only the high agent learns
+    high_steps, low_steps, _ = clocks()
+    assert high_steps > 0 and low_steps == 0 and learner.low.buffer.size == 0
+    learner.train(60)  # phase 1: only the low agent
+    assert learner.high.steps == high_steps and learner.low.steps == 60
+    before = clocks()
+    learner.train(50)  # after one round everything is frozen: the agents only act
+    after = clocks()
+    assert before[:2] == after[:2] and all(torch.equal(a, b) for a, b in zip(before[2], after[2], strict=True))
+
+    # the schedule is part of the checkpoint: a reload continues exactly
+    twin = SoCDQNCatch(**kwargs)
+    twin.train(90)
+    twin.save(tmp_path / "soc.pkl")
+    resumed = SoCDQNCatch.load(tmp_path / "soc.pkl")
+    resumed.train(80)
+    assert resumed.schedule == learner.schedule
+    _assert_same_state(resumed, learner)
