@@ -1,0 +1,57 @@
+"""Every script in examples/ runs, at a tiny budget, as a user would run it (a subprocess)."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+HAS_TORCHRL = importlib.util.find_spec("torchrl") is not None
+
+# script -> (arguments, a line its output must contain); "{tmp}" is a fresh folder
+SMOKE = {
+    "random_rollout_gif.py": (["--out", "{tmp}", "--steps", "5"], "pac_boy_random.gif: 6 frames"),
+    "render_frames.py": (["{tmp}"], "catch_24.png"),
+    "tabular_pac_boy.py": (
+        ["--learners", "soc_tabular", "--seeds", "0", "--checkpoints", "2000", "--eval-steps", "600", "--jobs", "1"],
+        "mean score / bound",
+    ),
+    "sb3_dqn_catch.py": (["--smoke"], "SB3 DQN, flat Catch 24x24"),
+    "sb3_shared_pac_boy.py": (["--smoke"], "shared PPO on Pac-Boy"),
+    "aggregator_comparison.py": (["--smoke"], "majority_vote"),
+    "custom_decomposition.py": (["--smoke"], "Passed Parallel API test"),
+    "torchrl_catch.py": (["--smoke"], "TorchRL DQN, Catch 24x24"),
+    # without ray[rllib] (the main test environment) it says how to install it and exits 0
+    "rllib_ppo.py": (["--smoke"], ""),
+}
+NOT_SMOKED = {"compare_flat_dqn_sb3.py"}  # writes docs/results/; the learners issue's tests cover its parts
+
+
+def test_every_example_is_smoked():
+    scripts = {p.name for p in (ROOT / "examples").glob("*.py")}
+    assert scripts == set(SMOKE) | NOT_SMOKED
+
+
+@pytest.mark.parametrize("script", sorted(SMOKE))
+def test_example_runs(script, tmp_path):
+    if script == "torchrl_catch.py" and not HAS_TORCHRL:
+        pytest.skip("torchrl is not installed")
+    args, expected = SMOKE[script]
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "SDL_VIDEODRIVER": "dummy"}
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / script), *args],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=300,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
+    assert expected in result.stdout, result.stdout[-2000:]

@@ -1,0 +1,99 @@
+"""TorchRL: our envs through PettingZooWrapper (specs, varying agents) and a short DQN that learns Catch.
+
+Needs the ``torchrl`` extra; skipped without it.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("torchrl")
+
+import torch  # noqa: E402
+from torchrl.envs.utils import check_env_specs  # noqa: E402
+
+from soc_envs import catch_v0, pac_boy_v0  # noqa: E402
+from soc_envs.integrations.torchrl import make_torchrl_env  # noqa: E402
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "torchrl_catch.py"
+
+
+def load_example():
+    spec = importlib.util.spec_from_file_location("torchrl_catch_example", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses need the module registered
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: catch_v0.parallel_env(size=10),
+        lambda: catch_v0.parallel_env(size=10, comm_penalty=0.01, asi=1),
+        lambda: pac_boy_v0.parallel_env(obs_type="one_hot", max_cycles=30),
+        lambda: pac_boy_v0.parallel_env(obs_type="one_hot", action_type="q_values", max_cycles=30),
+    ],
+)
+def test_check_env_specs(make):
+    check_env_specs(make_torchrl_env(make(), seed=0))
+
+
+def test_groups_and_catch_info():
+    env = make_torchrl_env(catch_v0.parallel_env(size=10), seed=0)
+    assert env.group_map == {"high": ["high_0"], "low": ["low_0"]}
+    rollout = env.rollout(9, break_when_any_done=False)  # one episode: N - 1 steps
+    decisions = rollout["next", "high", "info", "decision_step"][:, 0]
+    assert decisions.tolist() == [0.0, 1.0] * 4 + [0.0]  # asi = 2; the last step ends the episode
+    assert rollout["next", "done"][:, 0].tolist() == [False] * 8 + [True]
+
+
+def test_pac_boy_mask_tracks_live_fruit_agents():
+    par = pac_boy_v0.parallel_env(obs_type="one_hot", max_cycles=60)
+    env = make_torchrl_env(par, seed=3)
+    assert {g: len(a) for g, a in env.group_map.items()} == {"fruit": 75, "ghost": 2}
+    td = env.reset(seed=3)
+    live = set(par.agents)
+    assert td["fruit", "mask"].tolist() == [f"fruit_{i}" in live for i in range(75)]
+    assert len(live) < 77  # the episode starts with only some fruit agents: the wrapper must cope
+    rollout = env.rollout(60, break_when_any_done=False)
+    counts = rollout["next", "fruit", "mask"].sum(-1)
+    assert (counts[1:] <= counts[:-1]).all()  # agents only leave within an episode
+    assert rollout["next", "ghost", "mask"][:-1].all()  # ghosts stay to the end; at the end nobody is live
+    assert not rollout["next", "fruit", "mask"][-1].any()
+    # the episode is done when every agent is (done_on_any=False), here at the 60-step truncation
+    done = rollout["next", "done"][:, 0]
+    assert done.nonzero().flatten().tolist() == [59]
+    assert rollout["next", "truncated"][59].item()
+
+
+def test_make_torchrl_env_rejects_bad_input():
+    with pytest.raises(ValueError, match="one_hot"):
+        make_torchrl_env(pac_boy_v0.parallel_env())  # Discrete observations
+    with pytest.raises(ValueError, match="use_mask"):
+        make_torchrl_env(catch_v0.parallel_env(), use_mask=False)
+    with pytest.raises(TypeError, match="ParallelEnv"):
+        make_torchrl_env(catch_v0.env())  # the AEC view
+
+
+@pytest.mark.slow
+def test_independent_q_learns_catch_24():
+    """The example's DQN on the low agent, 6000 frames (about 45 s): far above a random paddle."""
+    example = load_example()
+    torch.set_num_threads(1)
+    result = example.train(example.Args(seed=0))
+    # measured with these seeds: random -0.92, trained +0.24 (seeds 1, 2: +0.32, +0.24)
+    assert result["random_score"] < -0.8
+    assert result["trained_score"] > result["random_score"] + 0.6
+
+
+def test_docs_recipe_runs():
+    import re
+
+    doc = (EXAMPLE.parents[1] / "docs" / "integrations" / "torchrl.md").read_text()
+    for block in re.findall(r"```python\n(.*?)```", doc, flags=re.S):
+        exec(compile(block, "docs/integrations/torchrl.md", "exec"), {})
