@@ -91,13 +91,17 @@ def sequential_update(
     if index.size == 0:
         return
     keep = 1.0 - lr
-    if distinct or np.unique(index).size == index.size:  # the common case: the same formula with k = 1
+    if distinct:
         table[index] = keep * table[index] + lr * target
         return
     order = np.argsort(index, kind="stable")  # stable: keeps application order within an entry
-    index, target = index[order], target[order]
+    ordered = index[order]
     first = np.ones(index.size, dtype=bool)
-    first[1:] = index[1:] != index[:-1]
+    first[1:] = ordered[1:] != ordered[:-1]
+    if first.all():  # no entry repeats (the common case): the same formula with k = 1
+        table[index] = keep * table[index] + lr * target
+        return
+    index, target = ordered, target[order]
     starts = np.flatnonzero(first)
     sizes = np.diff(np.append(starts, index.size))
     group = np.cumsum(first) - 1

@@ -5,6 +5,7 @@ soc-bench run EXPERIMENT [--budget smoke|quick|paper] [--seeds N] [--out DIR] [-
 [--device cpu|cuda] [--backend local|ray] [--ray-address ADDR]
 soc-bench plot DIR
 soc-bench report DIR
+soc-bench speed [--json] [--quick] [--seconds S] [--only REGEX] [--in-process]
 """
 
 from __future__ import annotations
@@ -103,7 +104,16 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("plot", "report"):
         sub = commands.add_parser(name, help=f"{name} a results folder")
         sub.add_argument("folder", type=Path)
+    from baselines.bench import speed
+
+    speed.add_arguments(commands.add_parser("speed", help="steps/s of our envs and learners against references"))
     args = parser.parse_args(argv)
+    if args.command == "speed":
+        try:
+            return speed.main_speed(args)
+        except ValueError as exc:
+            print(f"soc-bench: error: {exc}", file=sys.stderr)
+            return 2
     if args.command == "list":
         return _list(args)
     if args.command == "run":

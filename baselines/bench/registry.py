@@ -15,6 +15,7 @@ LEARNERS: dict[str, str] = {
     "dqn_scaled": "baselines.sb3_dqn:SB3DQNLearner",
     "soc_dqn": "baselines.dqn_catch:SoCDQNCatch",
     "flat_dqn": "baselines.dqn_catch:FlatDQNCatch",
+    "flat_dqn_seeds": "baselines.dqn_multiseed:FlatDQNCatchSeeds",
     "fruit_q": "baselines.small_tabular:FruitCollectionQ",
     "falling_fruit_q": "baselines.small_tabular:FallingFruitQ",
 }
