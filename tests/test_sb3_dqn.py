@@ -302,10 +302,13 @@ def test_smoke_run(tmp_path, variant, env):
 def test_beats_random_on_catch_24(variant):
     """Both SB3 baselines (paper settings) leave random play on Catch 24 within a CI budget.
 
-    Random play scores -0.91 there. Measured with seed 0 (2000 evaluation steps every 5k
-    training steps, docs/learners_sb3.md): DQN-clipped -0.47 at 40k, 0.51 at 45k, 0.86 at
-    50k; DQN-scaled -0.86 at 40k, -0.44 at 45k, -0.28 at 50k, 0.51 at 55k.
+    Random play scores -0.91 there. Where they take off moves with the CPU model (its float
+    kernels), so the test takes the best of the scores at 60k and 70k steps (2000
+    evaluation steps after every 10k). Measured with seed 0 on an Intel Xeon VM: DQN-clipped
+    0.93 / 0.65, DQN-scaled -0.30 / 0.35; on an AMD EPYC VM (every 5k, docs/learners_sb3.md)
+    DQN-clipped 0.86 at 50k, DQN-scaled 0.51 at 55k.
     """
     learner = SB3DQNLearner(variant, "catch", seed=0, size=24)
-    (record,) = run_epochs(learner, epochs=1, train_steps=50_000, eval_steps=2_000)
-    assert record.episodes == 2_000 // 23 and record.score > -0.6
+    records = list(run_epochs(learner, epochs=7, train_steps=10_000, eval_steps=2_000))
+    assert all(record.episodes == 2_000 // 23 for record in records)
+    assert max(record.score for record in records[-2:]) > -0.6, [record.score for record in records]
