@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from baselines.bench.experiments import EXPERIMENTS
+from baselines.bench.registry import TORCH_LEARNERS, build_learner
 from baselines.bench.results import BASE_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -149,3 +150,13 @@ def test_bad_arguments_are_refused(tmp_path):
     bench("run", "catch24", "--budget", "smoke", "--out", str(tmp_path), "--no-progress")
     result = bench("run", "catch48", "--budget", "smoke", "--out", str(tmp_path), "--no-progress", check=False)
     assert result.returncode != 0 and "holds a different run" in result.stderr
+
+
+@pytest.mark.parametrize("name", sorted(TORCH_LEARNERS))
+def test_every_torch_learner_takes_the_device(name):
+    # soc-bench --device passes `device` to exactly these learners: cpu works, a bad one fails loudly
+    pytest.importorskip("torch")
+    kwargs = {"env": "catch", "size": 24} if name.startswith("dqn_") else {"size": 24}
+    assert build_learner(name, kwargs, seed=0, device="cpu").env_steps == 0
+    with pytest.raises((RuntimeError, ValueError)):
+        build_learner(name, kwargs, seed=0, device="no_such_device")

@@ -21,7 +21,7 @@ LEARNERS: dict[str, str] = {
 }
 """Learner name -> ``module:Class``."""
 
-TORCH_LEARNERS = {"dqn_clipped", "dqn_scaled", "soc_dqn", "flat_dqn"}
+TORCH_LEARNERS = {"dqn_clipped", "dqn_scaled", "soc_dqn", "flat_dqn", "flat_dqn_seeds"}
 """Learners that take a ``device`` argument."""
 
 
