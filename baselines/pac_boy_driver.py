@@ -23,7 +23,7 @@ import numpy as np
 
 from baselines.atomic import atomic_writer
 from baselines.learner import EvalResult, Learner
-from soc_envs.aggregators import argmax_random_ties
+from soc_envs.aggregators import argmax_one, argmax_random_ties, explore_one
 from soc_envs.core import pac_boy
 from soc_envs.core._validate import check_float, check_int
 from soc_envs.core.pac_boy import PacBoyConfig, PacBoyState, PacBoyStep
@@ -63,6 +63,9 @@ def epsilon_greedy(scores: np.ndarray, epsilon: float, uniforms: BatchUniforms) 
     tie, two more when ``epsilon > 0``), so a greedy choice here and the env's ``sum``
     aggregator stay aligned draw for draw.
     """
+    if scores.shape[0] == 1 and uniforms.batch_size == 1:  # one env: the same draws on Python scalars
+        action = explore_one(argmax_one(scores[0].tolist(), uniforms), epsilon, scores.shape[1], uniforms)
+        return np.array([action], dtype=np.int64)
     best = argmax_random_ties(scores, uniforms)
     if epsilon == 0.0:
         return best
@@ -94,7 +97,11 @@ def sequential_update(
     if distinct:
         table[index] = keep * table[index] + lr * target
         return
-    order = np.argsort(index, kind="stable")  # stable: keeps application order within an entry
+    # stable: keeps application order within an entry; the stable order is unique, so
+    # sorting 16-bit keys (numpy's radix sort, many times faster) gives the same permutation
+    small = table.size <= 1 << 16 and index.min() >= 0
+    keys = index.astype(np.uint16) if small else index
+    order = np.argsort(keys, kind="stable")
     ordered = index[order]
     first = np.ones(index.size, dtype=bool)
     first[1:] = ordered[1:] != ordered[:-1]
@@ -102,13 +109,25 @@ def sequential_update(
         table[index] = keep * table[index] + lr * target
         return
     index, target = ordered, target[order]
+    if keep == 0.0 and not np.signbit(target).any():
+        # lr = 1: each entry ends at its last target. The general formula below gives
+        # exactly that here: the earlier targets enter as 0 * t = +0.0 and the old value
+        # as 0 * q, which is +-0.0 for a finite q (so NaN for an infinite one, kept).
+        last = np.append(first[1:], True)
+        entries = index[last]
+        if np.isfinite(table[entries]).all():
+            table[entries] = target[last]
+            return
     starts = np.flatnonzero(first)
-    sizes = np.diff(np.append(starts, index.size))
-    group = np.cumsum(first) - 1
-    later = sizes[group] - 1 - (np.arange(index.size) - starts[group])  # updates after this one
-    weighted = np.add.reduceat(lr * keep**later * target, starts)
+    ends = np.append(starts[1:], index.size)
+    sizes = ends - starts
+    later = np.repeat(ends - 1, sizes) - np.arange(index.size)  # updates after this one
+    # keep ** n from a table: the same power function on the same values as keep ** later,
+    # evaluated once per distinct n (pow is slow, very slow at keep = 0)
+    powers = keep ** np.arange(sizes.max() + 1)
+    weighted = np.add.reduceat(lr * powers[later] * target, starts)
     entries = index[starts]
-    table[entries] = keep**sizes * table[entries] + weighted
+    table[entries] = powers[sizes] * table[entries] + weighted
 
 
 def atomic_write(path: str | Path, data: bytes) -> None:
@@ -137,8 +156,11 @@ class PacBoyEnvs:
         (what Q-learning bootstraps from); ``self.state`` is the state after the resets.
         """
         outcome = pac_boy.step(self.config, self.state, actions, self.uniforms)
-        ended = np.flatnonzero(outcome.terminated | outcome.truncated)
-        if ended.size:
+        if outcome.terminated.shape[0] == 1:  # one env: skip the index arrays while it plays on
+            ended = np.zeros(1, dtype=np.int64) if outcome.terminated[0] or outcome.truncated[0] else ()
+        else:
+            ended = np.flatnonzero(outcome.terminated | outcome.truncated)
+        if len(ended):
             self.state = outcome.state.copy()  # resets happen in place; keep the outcome intact
             pac_boy.reset_rows(self.config, self.state, self.uniforms, ended)
         else:

@@ -110,16 +110,61 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         self.fruit_q = np.zeros((maze.NUM_FRUITS, cells, actions), dtype=np.float64)
         self.ghost_q = np.zeros((1 if self.share_ghost_table else maze.NUM_GHOSTS, cells, cells, actions))
         self.pretrain_steps = 0
+        self._memo: tuple[PacBoyState, np.ndarray, np.ndarray] | None = None
         self._pretrain: PacBoyEnvs | None = None
         self._pretrain_explore: BatchUniforms | None = None
 
     # -- acting ----------------------------------------------------------------------------
     def q_values(self, state: PacBoyState) -> np.ndarray:
         """float64[B, 4]: Q_sum over the active fruit agents and both ghost agents."""
-        pac = state.pacboy
-        fruit = np.einsum("bs,sba->ba", state.fruits, self.fruit_q[:, pac])
-        ghost = self.ghost_q[self.ghost_table_of, pac[:, None], state.ghosts]  # [B, 2, 4]
+        return self._q_sum(state, *_nonzero(state.fruits))
+
+    def _q_sum(self, state: PacBoyState, env: np.ndarray, slot: np.ndarray) -> np.ndarray:
+        """:meth:`q_values` from the active fruit agents ``(env, slot)`` (``np.nonzero(state.fruits)``).
+
+        ``einsum("bs,sba->ba", fruits, fruit_q[:, pacboy])`` sums each env's fruit agents
+        one after the other in slot order, from 0.0; so does ``np.bincount`` with weights
+        (it adds its inputs in order), here over the active agents only. (``add.reduceat``
+        sums long runs pairwise: other bits.)
+        """
+        batch, pac = state.pacboy.shape[0], state.pacboy
+        if batch == 1:
+            return self._q_one(state, slot)
+        rows = np.take(self.fruit_q.reshape(-1, maze.NUM_ACTIONS), slot * maze.NUM_CELLS + pac[env], axis=0)
+        fruit = np.empty((batch, maze.NUM_ACTIONS))
+        for a in range(maze.NUM_ACTIONS):
+            fruit[:, a] = np.bincount(env, weights=rows[:, a], minlength=batch)
+        ghost = self._ghost_rows(state.pacboy, state.ghosts)  # [B, 2, 4]
         return fruit + ghost.sum(axis=1)
+
+    def _ghost_rows(self, pacboy: np.ndarray, ghosts: np.ndarray) -> np.ndarray:
+        """float64[B, 2, 4]: ``ghost_q[ghost_table_of, pacboy[:, None], ghosts]``, by one flat take."""
+        cells = maze.NUM_CELLS
+        row = (self.ghost_table_of * cells + pacboy[:, None]) * cells + ghosts
+        return np.take(self.ghost_q.reshape(-1, maze.NUM_ACTIONS), row, axis=0)
+
+    def _q_one(self, state: PacBoyState, slot: np.ndarray) -> np.ndarray:
+        """:meth:`_q_sum` for B = 1: numpy's sums (each from 0.0, in order), fewer calls."""
+        pac = int(state.pacboy[0])
+        cells, actions = maze.NUM_CELLS, maze.NUM_ACTIONS
+        rows = self.fruit_q.reshape(maze.NUM_FRUITS, cells * actions)[slot, pac * actions : (pac + 1) * actions]
+        ghost_q = self.ghost_q.reshape(-1)
+        ghost = [0.0] * actions
+        for table, cell in zip(self.ghost_table_of.tolist(), state.ghosts[0].tolist(), strict=True):
+            start = ((table * cells + pac) * cells + cell) * actions
+            ghost = [g + q for g, q in zip(ghost, ghost_q[start : start + actions].tolist(), strict=True)]
+        return (np.add.reduce(rows, axis=0) + ghost)[None]  # rows.sum(axis=0), without the wrapper
+
+    def _active_fruits(self, state: PacBoyState) -> tuple[np.ndarray, np.ndarray]:
+        # Training asks for the active fruit agents of each state twice (acting, then
+        # learning); the core never mutates a state it returned, so remembering the
+        # last one by identity is safe there (as in baselines.linear_q).
+        if self._memo is None or self._memo[0] is not state:
+            self._memo = (state, *_nonzero(state.fruits))
+        return self._memo[1], self._memo[2]
+
+    def _train_q_values(self, state: PacBoyState) -> np.ndarray:
+        return self._q_sum(state, *self._active_fruits(state))
 
     def act(self, observations: dict[str, Any], explore: bool = False) -> dict[str, np.ndarray]:
         """Each live agent's Q-values, float32[4], for ``pac_boy_v0.parallel_env(action_type="q_values")``.
@@ -157,23 +202,64 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
     def _learn(
         self, state: PacBoyState, actions: np.ndarray, outcome: PacBoyStep, fruits: bool = True, ghosts: bool = True
     ) -> None:
+        if actions.shape[0] == 1:
+            self._learn_one(state, int(actions[0]), outcome, fruits, ghosts)
+            return
         nxt = outcome.state
         if fruits:
-            b, slot = np.nonzero(state.fruits)  # agents active at the start of the step
+            b, slot = self._active_fruits(state)  # agents active at the start of the step
             eaten = outcome.eaten[b] == slot
-            bootstrap = np.where(eaten | outcome.terminated[b], 0.0, self.fruit_q[slot, nxt.pacboy[b]].max(axis=1))
+            after = np.take(self.fruit_q.reshape(-1, maze.NUM_ACTIONS), slot * maze.NUM_CELLS + nxt.pacboy[b], axis=0)
+            bootstrap = np.where(eaten | outcome.terminated[b], 0.0, _max_over_actions(after))
             target = self.config.fruit_reward * eaten + self.gamma * bootstrap
             index = (slot * maze.NUM_CELLS + state.pacboy[b]) * maze.NUM_ACTIONS + actions[b]
             # one env's fruit agents own distinct slots, so only several envs can repeat an entry
             sequential_update(self.fruit_q.reshape(-1), index, target, self.fruit_lr, distinct=self.num_envs == 1)
         if ghosts:
             table, cells = self.ghost_table_of, maze.NUM_CELLS  # table broadcasts over [B, 2]
-            after = self.ghost_q[table, nxt.pacboy[:, None], nxt.ghosts].max(axis=2)
+            after = _max_over_actions(self._ghost_rows(nxt.pacboy, nxt.ghosts))
             bootstrap = np.where(outcome.terminated[:, None], 0.0, after)
             target = self.config.ghost_reward * outcome.contact + self.gamma * bootstrap
             index = ((table * cells + state.pacboy[:, None]) * cells + state.ghosts) * maze.NUM_ACTIONS
             index = index + actions[:, None]
             sequential_update(self.ghost_q.reshape(-1), index.reshape(-1), target.reshape(-1), self.ghost_lr)
+
+    def _learn_one(self, state: PacBoyState, action: int, outcome: PacBoyStep, fruits: bool, ghosts: bool) -> None:
+        """:meth:`_learn` for B = 1: the same arithmetic, in fewer numpy calls (ghosts on Python floats)."""
+        cells, actions = maze.NUM_CELLS, maze.NUM_ACTIONS
+        pac, after_pac = int(state.pacboy[0]), int(outcome.state.pacboy[0])
+        terminated = bool(outcome.terminated[0])
+        if fruits:
+            slot = self._active_fruits(state)[1]
+            reward, by_slot = self.config.fruit_reward, self.fruit_q.reshape(maze.NUM_FRUITS, cells * actions)
+            if terminated:
+                target = np.full(slot.size, reward * False + self.gamma * 0.0)
+            else:
+                after = by_slot[slot, after_pac * actions : (after_pac + 1) * actions]
+                target = reward * False + self.gamma * np.maximum.reduce(after, axis=1)  # after.max(axis=1)
+            eaten = int(outcome.eaten[0])
+            if eaten >= 0:  # an active agent's own fruit: its episode ends, no bootstrap
+                target[np.searchsorted(slot, eaten)] = reward * True + self.gamma * 0.0
+            column = by_slot[:, pac * actions + action]  # a view: fruit_q[:, pac, action]
+            keep = 1.0 - self.fruit_lr
+            column[slot] = keep * column[slot] + self.fruit_lr * target  # distinct entries: one per slot
+        if ghosts:
+            table, lr = self.ghost_q.reshape(-1), self.ghost_lr
+            index, target = [], []
+            after_ghosts, contact = outcome.state.ghosts[0].tolist(), outcome.contact[0].tolist()
+            for g, (t, cell) in enumerate(zip(self.ghost_table_of.tolist(), state.ghosts[0].tolist(), strict=True)):
+                bootstrap = 0.0
+                if not terminated:
+                    start = ((t * cells + after_pac) * cells + after_ghosts[g]) * actions
+                    bootstrap = _max_py(table[start : start + actions].tolist())
+                target.append(self.config.ghost_reward * contact[g] + self.gamma * bootstrap)
+                index.append(((t * cells + pac) * cells + cell) * actions + action)
+            if len(set(index)) < len(index):  # both ghosts on one entry: compose them in order
+                sequential_update(table, np.array(index), np.array(target), lr)
+            else:
+                keep = 1.0 - lr
+                for i, value in zip(index, target, strict=True):
+                    table[i] = keep * table.item(i) + lr * value
 
     # -- transfer --------------------------------------------------------------------------
     def pretrain(self, which: str, steps: int) -> None:
@@ -254,3 +340,36 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         self.pretrain_steps = runtime["pretrain_steps"]
         self._pretrain = runtime["pretrain"]
         self._pretrain_explore = runtime["pretrain_explore"]
+
+
+def _nonzero(fruits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.nonzero(fruits)`` of a bool[B, 75] array, (env, slot), from the cheaper 1-D flatnonzero."""
+    if fruits.shape[0] == 1:
+        slot = fruits[0].nonzero()[0]
+        return np.zeros(slot.size, dtype=np.int64), slot
+    flat = np.flatnonzero(fruits)
+    env = flat // fruits.shape[1]
+    return env, flat - env * fruits.shape[1]
+
+
+def _max_over_actions(q: np.ndarray) -> np.ndarray:
+    """``q.max(axis=-1)`` for float[..., 4] as a left fold of ``np.maximum`` over the action columns.
+
+    The same values (NaN and signed zeros included, tested), without the reduction's
+    per-row overhead on such a short axis.
+    """
+    best = q[..., 0]
+    for a in range(1, q.shape[-1]):
+        best = np.maximum(best, q[..., a])
+    return best
+
+
+def _max_py(values: list[float]) -> float:
+    """``np.max`` of a few Python floats with numpy's rules (NaN wins; of equal values, the later)."""
+    best = values[0]
+    for v in values[1:]:
+        best = best if best > v else v  # np.maximum(a, b) returns b when a == b (signed zeros)
+    total = sum(values)
+    if total != total and any(v != v for v in values):  # the sum is NaN whenever a value is
+        return float("nan")
+    return best

@@ -76,12 +76,18 @@ class Aggregator(ABC):
         self, outputs: np.ndarray, active: np.ndarray, num_actions: int, uniforms: BatchUniforms
     ) -> np.ndarray:
         """int64[B] flat actions; reads 1 uniform per env for ties (3 with epsilon > 0)."""
-        best = argmax_random_ties(self.scores(outputs, active, num_actions), uniforms)
-        return self._explore(best, num_actions, uniforms)
+        return self.decide(self.scores(outputs, active, num_actions), uniforms)
+
+    def decide(self, scores: np.ndarray, uniforms: BatchUniforms) -> np.ndarray:
+        """int64[B] flat actions from ``scores`` (float[B, A]): the argmax, ties random, then epsilon."""
+        best = argmax_random_ties(scores, uniforms)
+        return self._explore(best, scores.shape[1], uniforms)
 
     def _explore(self, actions: np.ndarray, num_actions: int, uniforms: BatchUniforms) -> np.ndarray:
         if self.epsilon == 0.0:
             return actions
+        if actions.shape[0] == 1 and uniforms.batch_size == 1:
+            return np.array([explore_one(int(actions[0]), self.epsilon, num_actions, uniforms)], dtype=np.int64)
         u = uniforms.draw(2)
         random_actions = np.minimum((u[:, 1] * num_actions).astype(np.int64), num_actions - 1)
         return np.where(u[:, 0] < self.epsilon, random_actions, actions)
@@ -95,6 +101,10 @@ def argmax_random_ties(scores: np.ndarray, uniforms: BatchUniforms) -> np.ndarra
 
     Always reads one uniform per row, tie or not, so the stream stays aligned.
     """
+    if scores.shape[0] == 1 and uniforms.batch_size == 1:
+        return np.array([argmax_one(scores[0].tolist(), uniforms)], dtype=np.int64)
+    if 1 < scores.shape[1] <= 8 and scores.shape[0] >= 16:
+        return _argmax_random_ties_columns(scores, uniforms)
     best = scores == scores.max(axis=1, keepdims=True)
     counts = best.sum(axis=1)
     k = uniforms.choice(counts)
@@ -102,8 +112,96 @@ def argmax_random_ties(scores: np.ndarray, uniforms: BatchUniforms) -> np.ndarra
     return np.argmax(best & (np.cumsum(best, axis=1) == (k + 1)[:, None]), axis=1).astype(np.int64)
 
 
+def _kth_best_table(num_actions: int) -> tuple[np.ndarray, np.ndarray]:
+    """For every mask of best actions (bit j: action j is best): how many, and the k-th of them.
+
+    Returns ``(count, kth)``: int64[2**A] and int64[2**A, A + 1] with ``kth[mask, k + 1]``
+    the (k+1)-th best action (``kth[mask, 0] = 0``: what a row without a best action gets).
+    """
+    masks = np.arange(1 << num_actions)
+    bits = (masks[:, None] >> np.arange(num_actions)) & 1
+    kth = np.zeros((len(masks), num_actions + 1), dtype=np.int64)
+    for mask, row in zip(masks, bits, strict=True):
+        best = np.flatnonzero(row)
+        kth[mask, 1 : len(best) + 1] = best
+    return bits.sum(axis=1), kth
+
+
+_KTH_BEST = {a: _kth_best_table(a) for a in range(2, 9)}
+
+
+def _argmax_random_ties_columns(scores: np.ndarray, uniforms: BatchUniforms) -> np.ndarray:
+    """:func:`argmax_random_ties` for few actions and many envs: the same result and draws.
+
+    Each row's best actions become a bit mask, and two table lookups give their number
+    (for the draw) and the drawn one. A NaN makes the row's maximum NaN (``np.maximum``
+    propagates it, as ``ndarray.max``), so nothing is best and the row gets 0 as before.
+    """
+    num_actions = scores.shape[1]
+    columns = [scores[:, j] for j in range(num_actions)]
+    top = columns[0]
+    for column in columns[1:]:
+        top = np.maximum(top, column)
+    mask = (columns[0] == top).astype(np.int64)
+    for j in range(1, num_actions):
+        mask |= (columns[j] == top).astype(np.int64) << j
+    count, kth = _KTH_BEST[num_actions]
+    k = uniforms.choice(np.take(count, mask))  # -1 where nothing is best
+    return np.take(kth, mask * (num_actions + 1) + (k + 1))
+
+
+def argmax_one(scores: list[float], uniforms: BatchUniforms) -> int:
+    """:func:`argmax_random_ties` for one env (B = 1), on Python floats: same result, same draw."""
+    k = uniforms.draw_one(1)[0]
+    top = max(scores)
+    best = [i for i, v in enumerate(scores) if v == top]
+    total = sum(scores)
+    if total != total:  # a NaN (or inf - inf): let numpy's rules decide, on the uniform already read
+        row = np.array([scores], dtype=np.float64)
+        mask = row == row.max(axis=1, keepdims=True)
+        count = int(mask.sum())
+        pick = min(int(k * count), count - 1)
+        return int(np.argmax(mask & (np.cumsum(mask, axis=1) == pick + 1), axis=1)[0])
+    # min() as in BatchUniforms.choice: k * count can round up to count
+    return best[min(int(k * len(best)), len(best) - 1)]
+
+
+def explore_one(action: int, epsilon: float, num_actions: int, uniforms: BatchUniforms) -> int:
+    """``Aggregator._explore`` for one env (B = 1): same result, same two uniforms (when epsilon > 0)."""
+    if epsilon == 0.0:
+        return action
+    u0, u1 = uniforms.draw_one(2)
+    return min(int(u1 * num_actions), num_actions - 1) if u0 < epsilon else action
+
+
 def _masked(outputs: np.ndarray, active: np.ndarray, fill: float) -> np.ndarray:
     return np.where(active[:, :, None], outputs.astype(np.float64), fill)
+
+
+_VOTE_POWERS = np.array([1, 1 << 8, 1 << 16, 1 << 24], dtype=np.uint32)
+_VOTE_SHIFTS = np.array([0, 8, 16, 24], dtype=np.uint32)
+
+
+def _packable(outputs: np.ndarray, active: np.ndarray, num_actions: int) -> bool:
+    """Whether :func:`vote_counts` applies (votes' range aside): int votes, <= 4 actions, < 256 agents."""
+    if outputs.ndim != 2 or outputs.dtype.kind not in "iu" or active.shape != outputs.shape or active.dtype != bool:
+        return False
+    return num_actions <= len(_VOTE_POWERS) and outputs.shape[1] <= 255 and outputs.size >= 256  # else: one-hot
+
+
+def vote_counts(votes: np.ndarray, active: np.ndarray, num_actions: int) -> np.ndarray:
+    """:meth:`MajorityVote.scores` for legal votes, float64[B, A], in a few passes over the votes.
+
+    Args:
+        votes: int[B, n], every entry in [0, A) (not checked), n <= 255.
+        active: bool[B, n].
+        num_actions: A <= 4.
+    """
+    # each vote adds 256**vote: one integer sum per env holds every count in its own byte
+    powers = np.take(_VOTE_POWERS[:num_actions], votes, mode="wrap")  # "wrap": no bounds check, votes are legal
+    powers *= active
+    packed = np.add.reduce(powers, axis=1, dtype=np.uint32)
+    return ((packed[:, None] >> _VOTE_SHIFTS[:num_actions]) & 255).astype(np.float64)
 
 
 class MajorityVote(Aggregator):
@@ -114,6 +212,8 @@ class MajorityVote(Aggregator):
 
     def scores(self, outputs: np.ndarray, active: np.ndarray, num_actions: int) -> np.ndarray:
         """Vote counts, float64[B, A]."""
+        if _packable(outputs, active, num_actions) and 0 <= outputs.min() and outputs.max() < num_actions:
+            return vote_counts(outputs, active, num_actions)
         one_hot = outputs[:, :, None] == np.arange(num_actions)
         return (one_hot & active[:, :, None]).sum(axis=1).astype(np.float64)
 

@@ -89,12 +89,15 @@ def _parallel_loop(env: Any, agent_steps: bool) -> Timed:
     rng = np.random.default_rng(0)
     env.reset(seed=0)
 
+    width = len(env.possible_agents)
+
     def run(steps: int) -> int:
+        # the actions of the whole chunk drawn at once (3 legal actions for both games' agents),
+        # so the loop costs ours and the reference the same small, fixed overhead per step
         counted = 0
-        for _ in range(steps):
+        for draws in rng.integers(0, 3, (steps, width)).tolist():
             agents = env.agents
-            draws = rng.integers(0, 3, len(agents))  # 3 legal actions for both games' agents
-            env.step(dict(zip(agents, draws.tolist(), strict=True)))
+            env.step(dict(zip(agents, draws, strict=False)))  # draws has a column per possible agent
             counted += len(agents) if agent_steps else 1
             if not env.agents:
                 env.reset()
@@ -145,11 +148,11 @@ def _bsuite_catch(size: int) -> Callable[[bool], tuple[Timed, Timed]]:
 
 
 # -- vector envs ----------------------------------------------------------------------------------
-def _vector_catch(num_envs: int, size: int) -> Callable[[bool], tuple[Timed, Timed]]:
+def _vector_catch(num_envs: int, size: int, copy: bool = True) -> Callable[[bool], tuple[Timed, Timed]]:
     def build(quick: bool) -> tuple[Timed, Timed]:
         from soc_envs.vector import CatchVectorEnv
 
-        env = CatchVectorEnv(num_envs, size=size)
+        env = CatchVectorEnv(num_envs, size=size, copy=copy)
         env.reset(seed=0)
         actions = np.random.default_rng(0).integers(0, 3, (64, 2, num_envs))
 
@@ -165,7 +168,7 @@ def _vector_catch(num_envs: int, size: int) -> Callable[[bool], tuple[Timed, Tim
 
 def _vector_catch_bandwidth(num_envs: int, size: int) -> Callable[[bool], tuple[Timed, Timed]]:
     def build(quick: bool) -> tuple[Timed, Timed]:
-        ours, _ = _vector_catch(num_envs, size)(quick)
+        ours, _ = _vector_catch(num_envs, size, copy=False)(quick)  # in place: what a fill() competes with
         screen = num_envs * size * size
 
         def limit(steps: int) -> int:
@@ -302,10 +305,13 @@ def cases() -> list[Case]:
         out.append(Case(f"pz_pac_boy ({unit})", mini_pac, _pz_pac_boy(agent_steps), ((200, 20), (200, 20)), unit))
     for b in (64, 1024, 8192):
         out.append(Case(f"vector_catch24 B={b}", "numpy loop", _vector_catch(b, 24), ((50, 5), (50, 5))))
+    for b in (1024, 8192):
+        name = f"vector_catch24 B={b} copy=False"
+        out.append(Case(name, "numpy loop", _vector_catch(b, 24, copy=False), ((50, 5), (50, 5))))
     for b in (64, 1024):
         out.append(
             Case(
-                f"vector_catch24 B={b} vs write bandwidth",
+                f"vector_catch24 B={b} copy=False vs write bandwidth",
                 f"fill() of {b}x24x24 bytes",
                 _vector_catch_bandwidth(b, 24),
                 ((50, 5), (1, 1)),

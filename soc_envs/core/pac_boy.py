@@ -132,25 +132,108 @@ def step(config: PacBoyConfig, state: PacBoyState, actions: np.ndarray, uniforms
         uniforms: the batch's random streams.
     """
     batch = state.pacboy.shape[0]
-    rows = np.arange(batch)
-    pacboy = maze.MOVE[state.pacboy, actions]
+    if batch == 1 and uniforms.batch_size == 1 and isinstance(actions, np.ndarray) and actions.shape == (1,):
+        if actions.dtype.kind in "iu":
+            return _step_one(config, state, int(actions[0]), uniforms)
+    actions = np.asarray(actions)
+    plain = actions.shape == (batch,) and actions.dtype.kind in "iu"
+    if plain and 0 <= actions.min() and actions.max() < maze.NUM_ACTIONS:
+        # legal actions (the usual case): a flat 1-D take instead of 2-D fancy indexing
+        pacboy = np.take(_MOVE_FLAT, state.pacboy * maze.NUM_ACTIONS + actions)
+    else:
+        pacboy = maze.MOVE[state.pacboy, actions]  # numpy's rules, errors and wrap-around included
     u = uniforms.draw(maze.NUM_GHOSTS)
-    counts = maze.NEIGHBOUR_COUNT[state.ghosts]
+    counts = np.take(maze.NEIGHBOUR_COUNT, state.ghosts)
     pick = np.minimum((u * counts).astype(np.int64), counts - 1)
-    ghosts = maze.NEIGHBOURS[state.ghosts, pick]
-    contact = (ghosts == pacboy[:, None]) | ((ghosts == state.pacboy[:, None]) & (state.ghosts == pacboy[:, None]))
-    slot = maze.FRUIT_OF_CELL[pacboy]
-    has_fruit = np.zeros(batch, dtype=bool)
+    ghosts = np.take(_NEIGHBOURS_FLAT, state.ghosts * maze.NUM_ACTIONS + pick)
+    pac_col, old_col = pacboy[:, None], state.pacboy[:, None]
+    contact = (ghosts == pac_col) | ((ghosts == old_col) & (state.ghosts == pac_col))
+    slot = np.take(maze.FRUIT_OF_CELL, pacboy)
     on_fruit_cell = slot >= 0
-    has_fruit[on_fruit_cell] = state.fruits[rows[on_fruit_cell], slot[on_fruit_cell]]
+    cell = np.arange(0, batch * maze.NUM_FRUITS, maze.NUM_FRUITS) + np.maximum(slot, 0)  # flat [b, slot]
+    has_fruit = on_fruit_cell & np.take(state.fruits.reshape(-1), cell)
     eaten = np.where(has_fruit, slot, -1)
     fruits = state.fruits.copy()
-    fruits[rows[has_fruit], slot[has_fruit]] = False
-    reward = (config.fruit_reward * has_fruit + config.ghost_reward * contact.sum(axis=1)).astype(np.float32)
+    fruits.reshape(-1)[cell[has_fruit]] = False
+    ghost_count = contact[:, 0].astype(np.int64)  # contact.sum(axis=1), cheaper over two columns
+    for g in range(1, maze.NUM_GHOSTS):
+        ghost_count += contact[:, g]
+    reward = (config.fruit_reward * has_fruit + config.ghost_reward * ghost_count).astype(np.float32)
     t = state.t + 1
     terminated = ~fruits.any(axis=1)
     truncated = ~terminated & (t >= config.max_steps)
     return PacBoyStep(PacBoyState(pacboy, ghosts, fruits, t), eaten, contact, reward, terminated, truncated)
+
+
+_MOVE_FLAT = maze.MOVE.reshape(-1)
+_NEIGHBOURS_FLAT = maze.NEIGHBOURS.reshape(-1)
+# The tables as nested lists, for the B = 1 path (list indexing by Python ints is what
+# makes one game step cheap: numpy's per-call overhead dominates at B = 1).
+_MOVE = maze.MOVE.tolist()
+_NEIGHBOURS = maze.NEIGHBOURS.tolist()
+_NEIGHBOUR_COUNT = maze.NEIGHBOUR_COUNT.tolist()
+_FRUIT_OF_CELL = maze.FRUIT_OF_CELL.tolist()
+
+
+@dataclass
+class PacBoyStepOne:
+    """Outcome of one step of a single game (B = 1), on Python scalars.
+
+    Attributes:
+        state: the next state (arrays with B = 1, as :class:`PacBoyStep`'s).
+        eaten: the fruit slot eaten, -1 if none.
+        contact: per ghost, in contact with Pac-Boy.
+        reward: the flat reward, rounded to float32 as :class:`PacBoyStep`'s.
+        terminated: the last fruit was eaten.
+        truncated: ``max_steps`` reached with fruit left.
+    """
+
+    state: PacBoyState
+    eaten: int
+    contact: list[bool]
+    reward: float
+    terminated: bool
+    truncated: bool
+
+
+def step_one(config: PacBoyConfig, state: PacBoyState, action: int, uniforms: BatchUniforms) -> PacBoyStepOne:
+    """:func:`step` for one game (B = 1) and a Python int action: the same rules, results and draws.
+
+    Runs on Python scalars (list lookups in the maze tables), since numpy's per-call
+    overhead is most of a B = 1 step; :func:`step` uses it for B = 1 (tested equal to
+    the batched code). A negative action wraps around, as numpy's indexing does.
+    """
+    old = int(state.pacboy[0])
+    pacboy = _MOVE[old][action]
+    ghosts, contact = [], []
+    for ghost, u in zip(state.ghosts[0].tolist(), uniforms.draw_one(maze.NUM_GHOSTS), strict=True):
+        count = _NEIGHBOUR_COUNT[ghost]
+        moved = _NEIGHBOURS[ghost][min(int(u * count), count - 1)]
+        ghosts.append(moved)
+        contact.append(moved == pacboy or (moved == old and ghost == pacboy))
+    slot = _FRUIT_OF_CELL[pacboy]
+    fruits = state.fruits.copy()
+    has_fruit = slot >= 0 and bool(fruits[0, slot])
+    if has_fruit:
+        fruits[0, slot] = False
+    reward = float(np.float32(config.fruit_reward * has_fruit + config.ghost_reward * sum(contact)))
+    t = state.t + 1  # an array op keeps state.t's dtype
+    terminated = not fruits.any()
+    truncated = not terminated and int(t[0]) >= config.max_steps
+    next_state = PacBoyState(np.array([pacboy], dtype=np.int64), np.array([ghosts], dtype=np.int64), fruits, t)
+    return PacBoyStepOne(next_state, slot if has_fruit else -1, contact, reward, terminated, truncated)
+
+
+def _step_one(config: PacBoyConfig, state: PacBoyState, action: int, uniforms: BatchUniforms) -> PacBoyStep:
+    one = step_one(config, state, action, uniforms)
+    return PacBoyStep(
+        one.state,
+        np.array([one.eaten], dtype=np.int64),
+        np.array([one.contact], dtype=bool),
+        np.array([one.reward], dtype=np.float32),
+        np.array([one.terminated]),
+        np.array([one.truncated]),
+    )
 
 
 def image(state: PacBoyState) -> np.ndarray:

@@ -54,7 +54,9 @@ class BatchUniforms:
         if count > self.block:
             raise ValueError(f"count {count} exceeds the block size {self.block}")
         if rows is None:
-            rows = np.arange(self.batch_size)
+            if len(self.generators) == 1:  # a single env: no index arrays
+                return np.array([self.draw_one(count)])
+            return self._draw_all(count)
         if rows.size == 0:
             return np.empty((0, count), dtype=np.float64)
         start = self._position[rows]
@@ -64,11 +66,44 @@ class BatchUniforms:
         for i in exhausted:
             self._buffer[i] = self.generators[i].random(self.block)
             self._position[i] = 0
-        start = self._position[rows]
-        columns = start[:, None] + np.arange(count)
-        values = self._buffer[rows[:, None], columns]
+        if exhausted.size:
+            start = self._position[rows]
+        # one flat gather (cheaper than 2-D fancy indexing); rows may repeat, as before
+        flat = (rows * self.block + start)[:, None] + np.arange(count)
+        values = self._buffer.reshape(-1)[flat]
         self._position[rows] = start + count
         return values
+
+    def _draw_all(self, count: int) -> np.ndarray:
+        """``draw(count)`` for every env in order: the same values, with slices for index arrays."""
+        position = self._position
+        for i in np.flatnonzero(position > self.block - count):  # refill the rows that ran out
+            self._buffer[i] = self.generators[i].random(self.block)
+            position[i] = 0
+        base = position + np.arange(0, len(self.generators) * self.block, self.block)
+        if count == 1:
+            values = np.take(self._buffer, base)[:, None]
+        else:
+            values = np.take(self._buffer, base[:, None] + np.arange(count))
+        position += count
+        return values
+
+    def draw_one(self, count: int) -> list[float]:
+        """The next ``count`` uniforms of a single env (B = 1) as Python floats.
+
+        Reads exactly what ``draw(count)[0]`` would (same values, same stream
+        position afterwards); the scalar path of the B = 1 cores and aggregators.
+        """
+        if len(self.generators) != 1:
+            raise ValueError(f"draw_one needs a batch of one env, got {len(self.generators)}")
+        if count > self.block:
+            raise ValueError(f"count {count} exceeds the block size {self.block}")
+        start = int(self._position[0])
+        if start + count > self.block:
+            self._buffer[0] = self.generators[0].random(self.block)
+            start = 0
+        self._position[0] = start + count
+        return self._buffer[0, start : start + count].tolist()
 
     def choice(self, counts: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """Return ``int64[len(rows)]``: for each row, an index uniform in ``[0, counts)``.

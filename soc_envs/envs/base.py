@@ -50,6 +50,11 @@ class SoCParallelEnv(ParallelEnv):
     def _cached_space(self, name: str, make: Any, agent: str) -> spaces.Space:
         # cached per instance (a functools.cache on the method would keep every env alive),
         # and always the same object, so that seeding a space sticks
+        cache = self.__dict__.get(name)
+        if cache is not None:
+            space = cache.get(agent) if isinstance(agent, str) else None
+            if space is not None:  # only a validated agent is ever cached
+                return space
         validate_agent(self, agent)
         cache = self.__dict__.setdefault(name, {})
         if agent not in cache:
@@ -93,13 +98,20 @@ class SoCParallelEnv(ParallelEnv):
             raise ValueError("step() called before reset(); call reset() first")
         if not self.agents:
             raise ValueError("step() called after the episode ended; call reset() to start a new one")
-        checked = check_joint_action(actions, self.agents, self.possible_agents, self.action_space)
-        result = self._core_step(checked)
+        result = self._core_step(self._check_actions(actions))
         if self.render_mode == "human":
             self.render()
         return result
 
     # -- hooks ---------------------------------------------------------------------------
+    def _check_actions(self, actions: object) -> Any:
+        """Validate a joint action, raising before any change; returns what ``_core_step`` takes.
+
+        The default is :func:`check_joint_action`'s dict of canonical actions; a subclass
+        may return a faster form, provided every bad input still raises the same error.
+        """
+        return check_joint_action(actions, self.agents, self.possible_agents, self.action_space)
+
     def _core_reset(self) -> tuple[dict, dict]:
         raise NotImplementedError
 

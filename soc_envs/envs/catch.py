@@ -68,7 +68,15 @@ class CatchEnv(SoCParallelEnv):
             "asi": self.config.asi,
             "num_flat_actions": NUM_ACTIONS,
         }
-        self._state: catch_soc.CatchSoCState | None = None
+        self._one: catch_soc.StateOne | None = None
+        self._tables: catch_soc.StepTables | None = None
+        self._tables_config: CatchConfig | None = None
+        # int actions for low_0 (projection or a vote): step() can take its quick check
+        self._int_low_actions = isinstance(self.action_space(LOW_AGENT), spaces.Discrete)
+        self._num_messages = self.config.num_messages
+        self._low_width = self.config.bbox**2 + self._num_messages
+        self._screen_bytes = self.config.size**2
+        self._screen_shape = (1, self.config.size, self.config.size)
         n = self.config.size
         self.state_space = spaces.Box(0, 1, shape=(1, n, n), dtype=np.uint8)
 
@@ -103,62 +111,96 @@ class CatchEnv(SoCParallelEnv):
 
     def state(self) -> np.ndarray:
         """uint8[1, N, N]: the global state, the whole screen (what ``high_0`` sees)."""
-        if self._state is None:
+        if self._one is None:
             raise ValueError("state() called before reset()")
-        return catch_soc.high_observation(self.config, self._state)[0]
+        return self._observations()[HIGH_AGENT]
 
     @property
     def state_arrays(self) -> catch_soc.CatchSoCState:
         """The core state (B = 1); a copy, so it can be stored."""
-        if self._state is None:
+        if self._one is None:
             raise ValueError("no state before reset()")
-        return self._state.copy()
+        return catch_soc.state_of([self._one])
 
+    # The env runs the core's one-env path (catch_soc.step_one on Python numbers, tested
+    # equal to the batched step at B = 1) and builds fresh observation arrays each step:
+    # a user may keep what step() returned, and at B = 1 a zeroed array and a few byte
+    # writes cost less than updating a buffer in place and copying it out.
     def _observations(self) -> dict[str, np.ndarray]:
-        return {
-            HIGH_AGENT: catch_soc.high_observation(self.config, self._state)[0],
-            LOW_AGENT: catch_soc.low_observation(self.config, self._state)[0],
-        }
+        screen_ball, screen_paddle, box_ball, box_paddle, message = catch_soc.pixels_one(self.config, self._one)
+        screen = np.zeros(self._screen_bytes, dtype=np.uint8)
+        screen[screen_ball] = 1
+        screen[screen_paddle] = 1
+        low = np.zeros(self._low_width, dtype=np.uint8)
+        low[box_ball] = 1
+        low[box_paddle] = 1
+        low[message] = 1
+        return {HIGH_AGENT: screen.reshape(self._screen_shape), LOW_AGENT: low}
 
     def _core_reset(self) -> tuple[dict, dict]:
-        self._state = catch_soc.reset(self.config, self._uniforms)
+        self._one = catch_soc.reset_one(self.config, self._uniforms)
         self.agents = list(self.possible_agents)
         infos = {HIGH_AGENT: {"decision_step": True}, LOW_AGENT: {}}
         return self._observations(), infos
 
-    def _core_step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
-        low = np.asarray(actions[LOW_AGENT])[None, None]  # [B=1, n=1(, A)]
-        flat = self.aggregator(low, np.ones((1, 1), dtype=bool), NUM_ACTIONS, self._aggregator_uniforms)
-        messages = np.array([actions[HIGH_AGENT]], dtype=np.int64)
-        outcome = catch_soc.step(self.config, self._state, messages, flat)
-        self._state = outcome.state
-        flat_action, flat_reward = int(flat[0]), float(outcome.flat_reward[0])
-        terminated, truncated = bool(outcome.terminated[0]), bool(outcome.truncated[0])
-        rewards = {HIGH_AGENT: float(outcome.rewards[0, 0]), LOW_AGENT: float(outcome.rewards[0, 1])}
-        decides_next = bool(catch_soc.is_decision_step(self.config, self._state)[0])
-        common = {"flat_action": flat_action, "flat_reward": flat_reward}
+    def _check_actions(self, actions: object) -> tuple[int, int | np.ndarray]:
+        """(high action, low action), checked; bad input raises before any change."""
+        # The usual call (both agents, plain int actions in range) is checked here in a few
+        # comparisons; anything else takes the base class's full check, which gives the
+        # same canonical actions for these inputs and raises its errors for the others.
+        if type(actions) is dict and len(actions) == 2 and self._int_low_actions:
+            high, low = actions.get(HIGH_AGENT), actions.get(LOW_AGENT)
+            if type(high) is int and type(low) is int and 0 <= high < self._num_messages and 0 <= low < 3:
+                return high, low
+        checked = super()._check_actions(actions)
+        return checked[HIGH_AGENT], checked[LOW_AGENT]
+
+    def _core_step(self, actions: tuple[int, int | np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
+        high_action, low_action = actions
+        config = self.config
+        if self._tables_config is not config:  # max_cycles= replaces the config
+            self._tables, self._tables_config = catch_soc.step_tables(config), config
+        aggregator = self.aggregator
+        if type(aggregator) is Projection and aggregator.index == 0 and aggregator.epsilon == 0.0:
+            flat = low_action  # what the aggregator returns, without its arrays (it draws nothing)
+        else:
+            low = np.asarray(low_action)[None, None]  # [B=1, n=1(, A)]
+            flat = int(aggregator(low, np.ones((1, 1), dtype=bool), NUM_ACTIONS, self._aggregator_uniforms)[0])
+        state, high_reward, low_reward, flat_reward, terminated, truncated, interval_end = catch_soc.step_one(
+            config, self._tables, self._one, high_action, flat
+        )
+        self._one = state
+        _, _, _, t, message, interval_return, interval_length = state  # the StateOne fields
+        done = terminated or truncated
         infos = {
             HIGH_AGENT: {
-                **common,
-                "decision_step": decides_next and not (terminated or truncated),
-                "interval_end": bool(outcome.interval_end[0]),
-                "interval_reward": float(self._state.interval_return[0]),
-                "interval_length": int(self._state.interval_length[0]),
+                "flat_action": flat,
+                "flat_reward": flat_reward,
+                "decision_step": t % config.asi == 0 and not done,
+                "interval_end": interval_end,
+                "interval_reward": interval_return,
+                "interval_length": interval_length,
             },
-            LOW_AGENT: {**common, "message": int(self._state.message[0])},
+            LOW_AGENT: {"flat_action": flat, "flat_reward": flat_reward, "message": message},
         }
-        observations = self._observations()
-        terminations = dict.fromkeys(self.agents, terminated)
-        truncations = dict.fromkeys(self.agents, truncated)
-        if terminated or truncated:
+        # both agents act at every step of an episode: the dicts are keyed by both
+        result = (
+            self._observations(),
+            {HIGH_AGENT: high_reward, LOW_AGENT: low_reward},
+            {HIGH_AGENT: terminated, LOW_AGENT: terminated},
+            {HIGH_AGENT: truncated, LOW_AGENT: truncated},
+            infos,
+        )
+        if done:
             self.agents = []
-        return observations, rewards, terminations, truncations, infos
+        return result
 
     def _rgb(self) -> np.ndarray:
-        return render.catch_rgb(self.config, self._state.game, int(self._state.message[0]))
+        message = self._one[4]  # StateOne: (ball_x, ball_y, paddle_x, t, message, ...)
+        return render.catch_rgb(self.config, self.state_arrays.game, message)
 
     def _ansi(self) -> str:
-        return render.catch_ansi(self.config, self._state.game)
+        return render.catch_ansi(self.config, self.state_arrays.game)
 
 
 def decomposition_spec() -> Decomposition:

@@ -8,16 +8,29 @@ import numpy as np
 from gymnasium import spaces
 
 from soc_envs import render
-from soc_envs.aggregators import PREFERENCES, VOTE, Aggregator, MajorityVote, Projection, SumQ, make_aggregator
+from soc_envs.aggregators import (
+    PREFERENCES,
+    VOTE,
+    Aggregator,
+    MajorityVote,
+    Projection,
+    SumQ,
+    argmax_one,
+    explore_one,
+    make_aggregator,
+)
 from soc_envs.core import pac_boy, pac_boy_soc
 from soc_envs.core import pac_boy_maze as maze
 from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.pac_boy import PacBoyConfig
 from soc_envs.dependency import FLAT, AgentSpec, Decomposition, DependencyGraph
+from soc_envs.envs._checks import check_joint_action
 from soc_envs.envs.base import SoCParallelEnv
 
 FRUIT_AGENTS = [f"fruit_{i}" for i in range(maze.NUM_FRUITS)]
 GHOST_AGENTS = [f"ghost_{j}" for j in range(maze.NUM_GHOSTS)]
+_VOTE_TYPES = frozenset({np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16, np.uint32})
+"""numpy integer scalars a vote may be besides int: each converts to int64 exactly."""
 OBS_TYPES = ("index", "one_hot")
 ACTION_TYPES = ("vote", "q_values")
 
@@ -63,6 +76,8 @@ class PacBoyEnv(SoCParallelEnv):
         self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
         self.metadata = {**self.metadata, "num_flat_actions": maze.NUM_ACTIONS}
         self._state: pac_boy.PacBoyState | None = None
+        self._live: list[str] = []  # the live agents as the state says (``agents`` is a copy for users)
+        self._fast_spaces: bool | None = None  # every agent's space is the aggregator's plain one
         self.state_space = spaces.Box(0, 1, shape=(4, maze.HEIGHT, maze.WIDTH), dtype=np.uint8)
 
     @property
@@ -134,33 +149,143 @@ class PacBoyEnv(SoCParallelEnv):
 
     def _core_reset(self) -> tuple[dict, dict]:
         self._state = pac_boy.reset(self.config, self._uniforms)
-        self.agents = self._live_agents()
+        self._live = self._live_agents()
+        self.agents = list(self._live)
         return self._observations(self.agents), {a: {} for a in self.agents}
 
-    def _core_step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
+    # -- the step ----------------------------------------------------------------------
+    # One joint action is checked as a whole (its keys against the live agents, its values
+    # as one list or array); anything unusual goes through check_joint_action, which
+    # raises the same errors as before, in the same order, before any state changes.
+    def _check_actions(self, actions: object) -> list[int] | np.ndarray | dict:
+        """The checked joint action, in the form :meth:`_core_step` takes.
+
+        Live agents' votes as ints (a list in ``agents`` order), their Q-values as
+        float32[n, 4], or (for anything less plain) :func:`check_joint_action`'s dict.
+        """
+        agents = self.agents
+        if type(actions) is dict and len(actions) == len(agents) and self._plain_spaces():
+            if list(actions) == agents:
+                values = list(actions.values())
+            elif actions.keys() == set(agents):
+                values = [actions[a] for a in agents]
+            else:
+                values = None
+            if values is not None:
+                checked = self._check_votes(values) if self.action_type == "vote" else self._check_q_values(values)
+                if checked is not None:
+                    return checked
+        return check_joint_action(actions, agents, self.possible_agents, self.action_space)
+
+    def _plain_spaces(self) -> bool:
+        """Whether every agent's action space is Discrete(4) from 0, or Box(-inf, inf, (4,), float32)."""
+        if self._fast_spaces is None:
+            space = self.action_space(self.possible_agents[0])
+            if self.action_type == "vote":
+                plain = isinstance(space, spaces.Discrete) and space.n == maze.NUM_ACTIONS and space.start == 0
+            else:
+                plain = (
+                    isinstance(space, spaces.Box)
+                    and space.shape == (maze.NUM_ACTIONS,)
+                    and space.dtype == np.float32
+                    and bool(np.all(space.low == -np.inf) and np.all(space.high == np.inf))
+                )
+            # all agents' spaces come from the same call, so one stands for all
+            same = all(self.action_space(a) == space for a in self.possible_agents)
+            self._fast_spaces = plain and same
+        return self._fast_spaces
+
+    @staticmethod
+    def _check_votes(values: list) -> list[int] | None:
+        """The votes as ints if each is an int in [0, 4), else None (the slow path decides)."""
+        types = set(map(type, values))
+        if types != {int}:
+            if not types <= _VOTE_TYPES | {int}:
+                return None
+            values = np.array(values, dtype=np.int64).tolist()
+        if min(values) < 0 or max(values) >= maze.NUM_ACTIONS:
+            return None
+        return values
+
+    @staticmethod
+    def _check_q_values(values: list) -> np.ndarray | None:
+        """The Q-values as float32[n, 4] if each is a finite 4-vector, else None (the slow path decides)."""
+        if set(map(type, values)) != {np.ndarray}:
+            return None
+        try:
+            array = np.array(values)
+        except ValueError:  # ragged shapes
+            return None
+        if array.shape != (len(values), maze.NUM_ACTIONS):
+            return None
+        if array.dtype != np.float32:
+            # float32 is exact for whatever promotes to it; from float64 only if every value was float64
+            if array.dtype != np.float64 or any(v.dtype != np.float64 for v in values):
+                return None
+            array = array.astype(np.float32)
+        if not np.isfinite(array).all():
+            return None
+        return array
+
+    def _flat_action(self, values: list[int] | np.ndarray | dict) -> int:
+        """The aggregator's flat action for the live agents' actions (B = 1)."""
+        agg, ties = self.aggregator, self._aggregator_uniforms
+        kind = type(agg)
+        if isinstance(values, dict):
+            values = [values[a] for a in self.agents]
+        elif self.agents == self._live and (kind is MajorityVote or kind is SumQ):
+            if kind is MajorityVote:  # vote counts, as MajorityVote.scores
+                scores = [float(values.count(a)) for a in range(maze.NUM_ACTIONS)]
+            else:  # sequential over the agents, as SumQ's masked sum (inactive agents add zeros)
+                scores = values.astype(np.float64).sum(axis=0).tolist()
+            return explore_one(argmax_one(scores, ties), agg.epsilon, maze.NUM_ACTIONS, ties)
         active = pac_boy_soc.active(self._state)
         if self.action_type == "vote":
             outputs = np.zeros((1, pac_boy_soc.NUM_AGENTS), dtype=np.int64)
         else:
             outputs = np.zeros((1, pac_boy_soc.NUM_AGENTS, maze.NUM_ACTIONS), dtype=np.float32)
-        for agent, action in actions.items():
-            outputs[0, self._agent_index[agent]] = action
-        flat = self.aggregator(outputs, active, maze.NUM_ACTIONS, self._aggregator_uniforms)
-        outcome = pac_boy.step(self.config, self._state, flat, self._uniforms)
-        self._state = outcome.state
-        agent_rewards = pac_boy_soc.agent_rewards(self.config, outcome)[0]
+        for agent, value in zip(self.agents, values, strict=True):
+            outputs[0, self._agent_index[agent]] = value
+        flat = agg(outputs, active, maze.NUM_ACTIONS, ties)
+        if not (isinstance(flat, np.ndarray) and flat.dtype.kind in "iu"):
+            # a custom aggregator's non-integer actions: the core's indexing raises, as it always did
+            pac_boy.step(self.config, self._state, flat, self._uniforms)
+        return int(flat[0])
+
+    def _core_step(self, values: list[int] | np.ndarray | dict) -> tuple[dict, dict, dict, dict, dict]:
+        flat = self._flat_action(values)
+        outcome = pac_boy.step_one(self.config, self._state, flat, self._uniforms)
+        self._state = state = outcome.state
         acted = self.agents
-        ended = bool(outcome.terminated[0]) or bool(outcome.truncated[0])
-        eaten = int(outcome.eaten[0])
-        rewards = {a: float(agent_rewards[self._agent_index[a]]) for a in acted}
-        terminations = dict.fromkeys(acted, bool(outcome.terminated[0]))
+        terminated, truncated, eaten = outcome.terminated, outcome.truncated, outcome.eaten
+        # each agent's reward as pac_boy_soc.agent_rewards gives it: float32, then float
+        config = self.config
+        rewards = dict.fromkeys(acted, 0.0)
+        for agent, contact in zip(GHOST_AGENTS, outcome.contact, strict=True):
+            if agent in rewards:
+                rewards[agent] = float(np.float32(config.ghost_reward * contact))
+        terminations = dict.fromkeys(acted, terminated)
         if eaten >= 0:
+            if FRUIT_AGENTS[eaten] in rewards:
+                rewards[FRUIT_AGENTS[eaten]] = float(np.float32(config.fruit_reward))
             terminations[FRUIT_AGENTS[eaten]] = True
-        truncations = dict.fromkeys(acted, bool(outcome.truncated[0]))
-        info = {"flat_action": int(flat[0]), "flat_reward": float(outcome.reward[0])}
-        infos = {a: dict(info) for a in acted}
-        observations = self._observations(acted)
-        self.agents = [] if ended else self._live_agents()
+        truncations = dict.fromkeys(acted, truncated)
+        info = {"flat_action": flat, "flat_reward": outcome.reward}
+        infos = {a: info.copy() for a in acted}
+        if self.obs_type == "index" and acted == self._live:
+            pac = int(state.pacboy[0])
+            fruit_obs = np.array(pac, dtype=np.int64)
+            observations = {a: fruit_obs.copy() for a in acted[: -maze.NUM_GHOSTS]}
+            for agent, ghost in zip(GHOST_AGENTS, state.ghosts[0].tolist(), strict=True):
+                observations[agent] = np.array([pac, ghost], dtype=np.int64)
+        else:
+            observations = self._observations(acted)
+        if terminated or truncated:
+            self._live = []
+        elif eaten >= 0:
+            gone = FRUIT_AGENTS[eaten]
+            self._live = [a for a in self._live if a != gone]
+        self.agents = list(self._live)
         return observations, rewards, terminations, truncations, infos
 
     def _rgb(self) -> np.ndarray:
