@@ -29,7 +29,7 @@ def test_import_without_torch():
 
 
 def test_core_imports_only_numpy_and_itself():
-    allowed = {"numpy", "soc_envs", "__future__", "dataclasses", "collections", "numbers", "typing"}
+    allowed = {"numpy", "soc_envs", "__future__", "dataclasses", "collections", "functools", "numbers", "typing"}
     for path in CORE.glob("*.py"):
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
