@@ -203,3 +203,46 @@ class HumanWindow:
 
             pygame.display.quit()
             self._screen = None
+
+
+class FrameRendering:
+    """``render()`` and ``close()`` of every view of the suite (PettingZoo and Gymnasium alike).
+
+    The env sets ``render_mode``, ``_has_reset`` and ``metadata["render_fps"]`` and
+    implements ``_rgb()`` (uint8[H, W, 3]) and ``_ansi()`` (str); the human window is
+    opened on the first human frame and titled by :meth:`_window_title`.
+    """
+
+    render_mode: str | None
+    _has_reset: bool
+    _window: HumanWindow | None = None
+
+    def _window_title(self) -> str:
+        return type(self).__name__
+
+    def render(self) -> np.ndarray | str | None:
+        """The frame for ``render_mode``: uint8[H, W, 3], a str, or None (human)."""
+        if self.render_mode is None:
+            return None
+        if not self._has_reset:
+            raise ValueError("render() called before reset()")
+        if self.render_mode == "rgb_array":
+            return self._rgb()
+        if self.render_mode == "ansi":
+            return self._ansi()
+        if self._window is None:
+            self._window = HumanWindow(self._window_title(), self.metadata["render_fps"])
+        self._window.show(self._rgb())
+        return None
+
+    def close(self) -> None:
+        """Close the human window, if any. Safe to call twice."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+
+    def _rgb(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _ansi(self) -> str:
+        raise NotImplementedError

@@ -12,12 +12,12 @@ from pettingzoo.utils import BaseWrapper, parallel_to_aec, wrappers
 
 from soc_envs.core.rng import BatchUniforms
 from soc_envs.envs._checks import check_action, check_joint_action, check_render_mode, check_seed
-from soc_envs.render import HumanWindow
+from soc_envs.render import FrameRendering
 
 RENDER_MODES = ["human", "rgb_array", "ansi"]
 
 
-class SoCParallelEnv(ParallelEnv):
+class SoCParallelEnv(FrameRendering, ParallelEnv):
     """Base of the suite's parallel envs (one game, B = 1, on a batched core).
 
     Subclasses set ``possible_agents`` and implement ``_core_reset``, ``_core_step``,
@@ -36,7 +36,7 @@ class SoCParallelEnv(ParallelEnv):
         self._uniforms: BatchUniforms | None = None
         self._aggregator_uniforms: BatchUniforms | None = None
         self._has_reset = False
-        self._window: HumanWindow | None = None
+        self._window = None
 
     # -- spaces ----------------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Space:
@@ -118,33 +118,8 @@ class SoCParallelEnv(ParallelEnv):
     def _core_step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
         raise NotImplementedError
 
-    def _rgb(self) -> np.ndarray:
-        raise NotImplementedError
-
-    def _ansi(self) -> str:
-        raise NotImplementedError
-
-    # -- rendering -----------------------------------------------------------------------
-    def render(self) -> np.ndarray | str | None:
-        """The frame for ``render_mode``: uint8[H, W, 3], a str, or None (human)."""
-        if self.render_mode is None:
-            return None
-        if not self._has_reset:
-            raise ValueError("render() called before reset()")
-        if self.render_mode == "rgb_array":
-            return self._rgb()
-        if self.render_mode == "ansi":
-            return self._ansi()
-        if self._window is None:
-            self._window = HumanWindow(self.metadata["name"], self.metadata["render_fps"])
-        self._window.show(self._rgb())
-        return None
-
-    def close(self) -> None:
-        """Close the human window, if any. Safe to call twice."""
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+    def _window_title(self) -> str:
+        return self.metadata["name"]
 
 
 class CheckedAEC(BaseWrapper):

@@ -32,10 +32,10 @@ from soc_envs.core.catch import CatchConfig
 from soc_envs.core.pac_boy import PacBoyConfig
 from soc_envs.core.rng import BatchUniforms
 from soc_envs.envs._checks import check_action, check_render_mode, check_seed
-from soc_envs.render import HumanWindow
+from soc_envs.render import FrameRendering
 
 
-class _FlatEnv(gym.Env):
+class _FlatEnv(FrameRendering, gym.Env):
     """Shared episode bookkeeping, checks and rendering of the flat views."""
 
     metadata = {"render_modes": ["human", "rgb_array", "ansi"], "render_fps": 10}
@@ -45,7 +45,7 @@ class _FlatEnv(gym.Env):
         self._uniforms: BatchUniforms | None = None
         self._done = True
         self._has_reset = False
-        self._window: HumanWindow | None = None
+        self._window = None
 
     def _start(self, seed: int | None, options: dict | None) -> None:
         if options is not None and not isinstance(options, dict):
@@ -62,33 +62,6 @@ class _FlatEnv(gym.Env):
         if self._done:
             raise ValueError("step() called after the episode ended; call reset() to start a new one")
         return check_action("the agent", self.action_space, action)
-
-    def render(self) -> np.ndarray | str | None:
-        """The frame for ``render_mode``: uint8[H, W, 3], a str, or None (human)."""
-        if self.render_mode is None:
-            return None
-        if not self._has_reset:
-            raise ValueError("render() called before reset()")
-        if self.render_mode == "rgb_array":
-            return self._rgb()
-        if self.render_mode == "ansi":
-            return self._ansi()
-        if self._window is None:
-            self._window = HumanWindow(type(self).__name__, self.metadata["render_fps"])
-        self._window.show(self._rgb())
-        return None
-
-    def close(self) -> None:
-        """Close the human window, if any."""
-        if self._window is not None:
-            self._window.close()
-            self._window = None
-
-    def _rgb(self) -> np.ndarray:
-        raise NotImplementedError
-
-    def _ansi(self) -> str:
-        raise NotImplementedError
 
 
 class CatchFlatEnv(_FlatEnv):
