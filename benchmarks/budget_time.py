@@ -1,0 +1,136 @@
+"""How long each experiment takes at each budget, estimated from rates measured on this machine.
+
+For every method of every experiment the script builds the learner exactly as
+``soc-bench run`` does, with exploration already at its final epsilon (so nearly every
+step runs the network, the steady state of a long run, which is the costly part) and
+learning already started, then times ``train(T)`` and ``evaluate(E)`` in CPU seconds of
+this process (one torch thread). A run of a budget then costs about
+
+    epochs * (train_steps / train_rate + eval_steps / eval_rate) * seeds
+
+CPU seconds per method (plus pre-training for the transfer experiment), and the
+experiment's wall time with ``--jobs J`` is the sum over methods divided by J (the
+runner keeps J processes busy; on a 2-core machine J = 2). These are estimates: early
+epochs explore more and cost less, so they are upper bounds for a quiet machine.
+
+Usage::
+
+    python benchmarks/budget_time.py                    # every experiment, Markdown table
+    python benchmarks/budget_time.py --only 'catch24|pacboy$' --train 2000 --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+import time
+from typing import Any
+
+from baselines.bench.experiments import EXPERIMENTS, Experiment, Method
+from baselines.bench.machine import machine
+from baselines.bench.registry import build_learner
+
+# Final exploration from the first step, and learning started early: the steady state.
+_STEADY: dict[str, dict[str, Any]] = {
+    "dqn_clipped": {"epsilon_anneal_steps": 1, "learning_starts": 1_000},
+    "dqn_scaled": {"epsilon_anneal_steps": 1, "learning_starts": 1_000},
+    "linear": {"epsilon_anneal_steps": 0, "epsilon_initial": 0.0},
+}
+_WARMUP = 1_500
+"""Training steps before timing: past every learner's (shortened) learning start."""
+
+
+def _steady_learner(method: Method, seed: int) -> Any:
+    kwargs = dict(method.kwargs)
+    kwargs.pop("pretrain", None)  # pre-training is timed as training steps (same loop, random policy)
+    if method.learner in ("soc_dqn", "flat_dqn"):
+        from baselines.dqn import DQNConfig
+
+        kwargs["config"] = DQNConfig(epsilon_anneal_steps=0, epsilon_initial=DQNConfig().epsilon_final)
+    kwargs.update(_STEADY.get(method.learner, {}))
+    return build_learner(method.learner, kwargs, seed)
+
+
+def measure(method: Method, train: int, evaluate: int) -> dict[str, float]:
+    """Steady-state training and evaluation rates (env steps per CPU second) of ``method``."""
+    learner = _steady_learner(method, seed=0)
+    learner.train(_WARMUP)
+    start = time.process_time()
+    learner.train(train)
+    train_rate = train / (time.process_time() - start)
+    start = time.process_time()
+    learner.evaluate(evaluate)
+    eval_rate = evaluate / (time.process_time() - start)
+    return {"train_steps_per_s": train_rate, "eval_steps_per_s": eval_rate}
+
+
+def estimate(experiment: Experiment, rates: dict[str, dict[str, float]], jobs: int) -> dict[str, float]:
+    """Estimated CPU seconds and wall seconds (``jobs`` processes) of every budget."""
+    out = {}
+    for name, budget in experiment.budgets.items():
+        cpu = 0.0
+        for method in experiment.methods:
+            rate = rates[method.name]
+            per_seed = budget.epochs * (
+                budget.train_steps / rate["train_steps_per_s"] + budget.eval_steps / rate["eval_steps_per_s"]
+            )
+            if "pretrain" in method.kwargs:
+                per_seed += budget.pretrain_steps / rate["train_steps_per_s"]
+            cpu += per_seed * budget.seeds
+        runs = len(experiment.methods) * budget.seeds
+        out[f"{name}_cpu_s"] = cpu
+        out[f"{name}_wall_s"] = cpu / min(jobs, runs)
+    return out
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 10:
+        return f"{seconds:.1f} s"
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Measure, print the Markdown table, optionally write JSON; returns the exit code."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", help="regex over experiment names")
+    parser.add_argument("--train", type=int, default=2_000, help="timed training steps per method")
+    parser.add_argument("--eval", type=int, default=1_000, help="timed evaluation steps per method")
+    parser.add_argument("--jobs", type=int, default=2, help="parallel runs assumed for the wall time")
+    parser.add_argument("--json", help="also write the rates and estimates to this file")
+    args = parser.parse_args(argv)
+    if args.train < 1 or args.eval < 1 or args.jobs < 1:
+        parser.error("--train, --eval and --jobs must be >= 1")
+    import torch
+
+    torch.set_num_threads(1)
+    selected = [e for e in EXPERIMENTS.values() if args.only is None or re.search(args.only, e.name)]
+    if not selected:
+        parser.error(f"no experiment matches {args.only!r}")
+    rows = []
+    for experiment in selected:
+        rates = {}
+        for method in experiment.methods:
+            rates[method.name] = measure(method, args.train, args.eval)
+            print(f"{experiment.name}/{method.name}: {rates[method.name]}", file=sys.stderr, flush=True)
+        rows.append({"experiment": experiment.name, "rates": rates, **estimate(experiment, rates, args.jobs)})
+    print(f"| experiment | smoke | quick | paper (CPU) | paper, wall with --jobs {args.jobs} |")
+    print("|---|---:|---:|---:|---:|")
+    for row in rows:
+        print(
+            f"| {row['experiment']} | {_duration(row['smoke_wall_s'])} | {_duration(row['quick_wall_s'])} "
+            f"| {_duration(row['paper_cpu_s'])} | {_duration(row['paper_wall_s'])} |"
+        )
+    if args.json:
+        with open(args.json, "w") as handle:
+            json.dump({"machine": machine(), "jobs": args.jobs, "results": rows}, handle, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""benchmarks/budget_time.py: rates measured, budgets multiplied out, table and JSON written."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+from baselines.bench.experiments import EXPERIMENTS
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "budget_time.py"
+
+
+def _module():
+    spec = importlib.util.spec_from_file_location("budget_time", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_estimate_multiplies_the_budget_out():
+    budget_time = _module()
+    experiment = EXPERIMENTS["catch24"]
+    rates = {m.name: {"train_steps_per_s": 1000.0, "eval_steps_per_s": 2000.0} for m in experiment.methods}
+    out = budget_time.estimate(experiment, rates, jobs=2)
+    paper = experiment.budgets["paper"]
+    per_seed = paper.epochs * (paper.train_steps / 1000.0 + paper.eval_steps / 2000.0)
+    assert out["paper_cpu_s"] == pytest.approx(per_seed * paper.seeds * len(experiment.methods))
+    assert out["paper_wall_s"] == pytest.approx(out["paper_cpu_s"] / 2)
+    smoke = experiment.budgets["smoke"]  # 1 seed x 2 methods: 2 runs, so 2 jobs still halve it
+    assert out["smoke_wall_s"] == pytest.approx(out["smoke_cpu_s"] / min(2, smoke.seeds * len(experiment.methods)))
+
+
+def test_pretraining_is_counted_for_the_transfer_experiment():
+    budget_time = _module()
+    experiment = EXPERIMENTS["pacboy_transfer"]
+    rates = {m.name: {"train_steps_per_s": 1000.0, "eval_steps_per_s": 1000.0} for m in experiment.methods}
+    quick = experiment.budgets["quick"]
+    pretrained = sum("pretrain" in m.kwargs for m in experiment.methods)
+    plain = quick.epochs * (quick.train_steps + quick.eval_steps) / 1000.0 * quick.seeds * len(experiment.methods)
+    extra = quick.pretrain_steps / 1000.0 * quick.seeds * pretrained
+    assert pretrained == 3
+    assert budget_time.estimate(experiment, rates, jobs=1)["quick_cpu_s"] == pytest.approx(plain + extra)
+
+
+def test_main_measures_and_writes_table_and_json(tmp_path, capsys):
+    budget_time = _module()
+    out = tmp_path / "times.json"
+    assert budget_time.main(["--only", "^fruit1$", "--train", "50", "--eval", "50", "--json", str(out)]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert table[0].startswith("| experiment |") and table[2].startswith("| fruit1 |")
+    report = json.loads(out.read_text())
+    (row,) = report["results"]
+    assert set(row["rates"]) == {m.name for m in EXPERIMENTS["fruit1"].methods}
+    assert all(r["train_steps_per_s"] > 0 and r["eval_steps_per_s"] > 0 for r in row["rates"].values())
+    assert 0 < row["smoke_wall_s"] < row["quick_wall_s"] < row["paper_wall_s"]
+
+
+def test_bad_arguments_are_refused():
+    budget_time = _module()
+    with pytest.raises(SystemExit):
+        budget_time.main(["--train", "0"])
+    with pytest.raises(SystemExit):
+        budget_time.main(["--only", "no_such_experiment"])
