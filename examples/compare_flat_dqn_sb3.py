@@ -3,7 +3,8 @@
 Three parts (``--part``), each writing to ``docs/results/``:
 
 - ``speed``: env steps/s of our :class:`FlatDQNCatch` and of SB3's ``DQN`` with the same
-  network (our :class:`PaperConvTrunk` as SB3's features extractor, ``net_arch=[]``) and the
+  network (our :class:`~baselines.sb3_extractors.PaperConvExtractor` as SB3's features
+  extractor, ``net_arch=[]``) and the
   same hyper-parameters on flat Catch 24, one torch thread, measured after
   ``learning_starts`` -> ``dqn_speed_catch24.csv``.
 - ``curves``: learning curves, 1000 training steps then a 1000-step evaluation (epsilon
@@ -31,33 +32,19 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from gymnasium import spaces
 from stable_baselines3 import DQN
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from baselines.dqn import DQNConfig
 from baselines.dqn_catch import EVAL_EPSILON, FlatDQNCatch, SoCDQNCatch
 from baselines.evaluation import evaluate_flat
-from baselines.networks import PaperConvTrunk
+from baselines.sb3_extractors import PaperConvExtractor
 from soc_envs.envs.flat import CatchFlatEnv
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 SIZE = 24
 EPOCH_STEPS = 1000
 EVAL_STEPS = 1000
-
-
-class PaperTrunkExtractor(BaseFeaturesExtractor):
-    """SB3 features extractor: the paper's conv trunk (conv 16, conv 32, dense 256)."""
-
-    def __init__(self, observation_space: spaces.Box) -> None:
-        trunk = PaperConvTrunk(observation_space.shape)
-        super().__init__(observation_space, trunk.features)
-        self.trunk = trunk
-
-    def forward(self, observations: torch.Tensor) -> torch.Tensor:
-        return self.trunk(observations)
 
 
 def make_sb3(config: DQNConfig, seed: int, total_steps: int) -> DQN:
@@ -81,7 +68,7 @@ def make_sb3(config: DQNConfig, seed: int, total_steps: int) -> DQN:
         policy_kwargs={
             "net_arch": [],
             "normalize_images": False,
-            "features_extractor_class": PaperTrunkExtractor,
+            "features_extractor_class": PaperConvExtractor,
             "optimizer_class": torch.optim.RMSprop,
             "optimizer_kwargs": {
                 "alpha": config.rms_alpha,

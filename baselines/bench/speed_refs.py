@@ -216,21 +216,10 @@ def make_sb3_dqn(config: Any, size: int, seed: int) -> Any:
     ``exploration_fraction`` is left for the caller to set (SB3 counts it in the whole run).
     """
     import torch
-    from gymnasium import spaces
     from stable_baselines3 import DQN
-    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-    from baselines.networks import PaperConvTrunk
+    from baselines.sb3_extractors import PaperConvExtractor
     from soc_envs.envs.flat import CatchFlatEnv
-
-    class Trunk(BaseFeaturesExtractor):
-        def __init__(self, observation_space: spaces.Box) -> None:
-            trunk = PaperConvTrunk(observation_space.shape)
-            super().__init__(observation_space, trunk.features)
-            self.trunk = trunk
-
-        def forward(self, observations: torch.Tensor) -> torch.Tensor:
-            return self.trunk(observations)
 
     return DQN(
         "MlpPolicy",
@@ -250,7 +239,7 @@ def make_sb3_dqn(config: Any, size: int, seed: int) -> Any:
         policy_kwargs={
             "net_arch": [],
             "normalize_images": False,
-            "features_extractor_class": Trunk,
+            "features_extractor_class": PaperConvExtractor,
             "optimizer_class": torch.optim.RMSprop,
             "optimizer_kwargs": {
                 "alpha": config.rms_alpha,
