@@ -258,7 +258,23 @@ class PacBoyCoreLearner(Learner):
         generator = generators_from_seeds([seed])[0]
         envs = PacBoyEnvs(self.config, [generator])
         ties = BatchUniforms(generator.spawn(1))
-        episodes = []  # (score, length, fruits at the start, contacts, fruits eaten) per completed episode
+        episodes = self._play_greedy(envs, ties, steps)
+        means = np.mean(episodes, axis=0) if episodes else np.full(5, np.nan)
+        return EvalResult(
+            score=float(means[0]),
+            steps_per_episode=float(means[1]),
+            episodes=len(episodes),
+            upper_bound=float(means[2]),
+            extra={"contacts_per_episode": float(means[3]), "fruits_per_episode": float(means[4])},
+        )
+
+    def _play_greedy(self, envs: PacBoyEnvs, ties: BatchUniforms, steps: int) -> list[tuple[float, int, int, int, int]]:
+        """Play ``steps`` greedy steps on the single game ``envs`` (ties from ``ties``); a subclass may compile it.
+
+        Returns:
+            Per completed episode: (score, length, fruits at the start, contacts, fruits eaten).
+        """
+        episodes = []
         score, length, contacts, eaten = 0.0, 0, 0, 0
         upper = int(envs.state.fruits.sum())
         for _ in range(steps):
@@ -271,14 +287,7 @@ class PacBoyCoreLearner(Learner):
                 episodes.append((score, length, upper, contacts, eaten))
                 score, length, contacts, eaten = 0.0, 0, 0, 0
                 upper = int(envs.state.fruits.sum())
-        means = np.mean(episodes, axis=0) if episodes else np.full(5, np.nan)
-        return EvalResult(
-            score=float(means[0]),
-            steps_per_episode=float(means[1]),
-            episodes=len(episodes),
-            upper_bound=float(means[2]),
-            extra={"contacts_per_episode": float(means[3]), "fruits_per_episode": float(means[4])},
-        )
+        return episodes
 
     def save(self, path: str | Path) -> None:
         """Write everything needed to continue exactly (a pickle; load only files you trust).

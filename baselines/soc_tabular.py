@@ -39,7 +39,10 @@ seeds itself in ``reset(seed=eval_seed_base + k)`` (its aggregator's tie stream
 included); ``eval_seed_base`` defaults to ``1_000_000 * (seed + 1)``, shared with
 :mod:`baselines.linear_q`, so both learners are evaluated on the same games.
 
-The training loop, evaluation and save / load are :class:`baselines.pac_boy_driver.PacBoyCoreLearner`'s.
+The training loop, evaluation and save / load are :class:`baselines.pac_boy_driver.PacBoyCoreLearner`'s;
+with the numba backend (the default when numba is installed) training and evaluation run
+as the compiled loops of :mod:`baselines.soc_tabular_kernels` instead, with the same
+results bit for bit (tables, games, random streams).
 """
 
 from __future__ import annotations
@@ -64,6 +67,7 @@ from soc_envs.core import pac_boy_maze as maze
 from soc_envs.core._validate import check_choice
 from soc_envs.core.pac_boy import PacBoyState, PacBoyStep
 from soc_envs.core.rng import BatchUniforms
+from soc_envs.kernels import resolve_backend
 
 
 class SoCTabularPacBoy(PacBoyCoreLearner):
@@ -77,6 +81,12 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         gamma: every agent's discount, in [0, 1] (paper: 0.4).
         epsilon: exploration on Q_sum during training, in [0, 1] (paper: 0.1).
         share_ghost_table: both ghost agents use and update one table (paper: yes).
+        backend: ``"auto"`` (default: numba when installed, see
+            :func:`soc_envs.kernels.resolve_backend`), ``"numpy"`` or ``"numba"``: how
+            :meth:`train` and :meth:`evaluate` run. The numba kernels (:mod:`baselines.soc_tabular_kernels`)
+            give the same tables, games and random streams bit for bit, so the backend is a
+            runtime choice: it is not saved, and :meth:`load` takes it as an argument. The
+            resolved name is ``self.backend``.
     """
 
     name = "soc_tabular"
@@ -93,6 +103,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         max_steps: int = 300,
         fruit_probability: float = 0.5,
         eval_seed_base: int | None = None,
+        backend: str = "auto",
     ) -> None:
         super().__init__(seed, num_envs, max_steps, fruit_probability, eval_seed_base)
         self.fruit_lr = check_lr("fruit_lr", fruit_lr)
@@ -102,6 +113,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         if not isinstance(share_ghost_table, (bool, np.bool_)):
             raise TypeError(f"share_ghost_table must be a bool, got {type(share_ghost_table).__name__}")
         self.share_ghost_table = bool(share_ghost_table)
+        self.backend = resolve_backend(backend)
         self.ghost_table_of = np.zeros(maze.NUM_GHOSTS, dtype=np.int64)
         """int64[2]: the ghost table each ghost agent uses."""
         if not self.share_ghost_table:
@@ -113,6 +125,112 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         self._memo: tuple[PacBoyState, np.ndarray, np.ndarray] | None = None
         self._pretrain: PacBoyEnvs | None = None
         self._pretrain_explore: BatchUniforms | None = None
+        # for the numba kernel: (lr, length) -> (1 - lr) ** arange, and its all -1 scratch per table
+        self._powers: dict[tuple[float, int], np.ndarray] = {}
+        self._heads: tuple[np.ndarray, np.ndarray] | None = None
+
+    # -- training (numba) --------------------------------------------------------------------
+    def train(self, steps: int) -> None:
+        """Run ``steps`` training env steps (a multiple of ``num_envs``), learning at every step.
+
+        With the numba backend, one compiled call runs them all (the same results as the
+        numpy loop of :class:`PacBoyCoreLearner`, which runs for anything unusual: a
+        subclass that changes acting or learning, replaced tables or streams).
+        """
+        steps = self._check_steps(steps)
+        if self.backend != "numba" or not self._train_kernel(steps // self.num_envs):
+            super().train(steps)
+
+    def _train_kernel(self, batch_steps: int) -> bool:
+        """Run ``batch_steps`` batch steps in :func:`baselines.soc_tabular_kernels.train_kernel`; False if it cannot."""
+        from baselines import soc_tabular_kernels
+        from soc_envs.kernels import pac_boy as kernels
+
+        if not self._plain_for_kernel():
+            return False
+        game, explore = kernels.stream(self._train.uniforms, maze.NUM_FRUITS), kernels.stream(self._explore, 2)
+        state = self._train.state.copy()  # in place on copies: the old state object stays as it was
+        if game is None or explore is None or not kernels.plain_state(state, self.num_envs):
+            return False
+        config, b = self.config, self.num_envs
+        settings = (float(config.fruit_probability), int(config.max_steps), config.fruit_reward, config.ghost_reward)
+        settings += (self.epsilon, self.gamma, self.fruit_lr, self.ghost_lr)
+        tables = (self.fruit_q, self.ghost_q, self.ghost_table_of)
+        powers = self._keep_powers(self.fruit_lr, maze.NUM_FRUITS * b), self._keep_powers(self.ghost_lr, 2 * b)
+        state_arrays = (state.pacboy, state.ghosts, state.fruits, state.t)
+        heads = self._heads
+        if heads is None or heads[0].size != self.fruit_q.size or heads[1].size != self.ghost_q.size:
+            heads = self._heads = tuple(np.full(q.size, -1, dtype=np.int64) for q in (self.fruit_q, self.ghost_q))
+        soc_tabular_kernels.train_kernel(batch_steps, state_arrays, *game, *explore, tables, settings, *powers, heads)
+        self._train.state, self._memo = state, None
+        self.env_steps += batch_steps * b
+        return True
+
+    def _play_greedy(self, envs: PacBoyEnvs, ties: BatchUniforms, steps: int) -> list[tuple[float, int, int, int, int]]:
+        """The evaluation loop; with the numba backend one compiled call (the same episodes, bit for bit)."""
+        if self.backend != "numba":
+            return super()._play_greedy(envs, ties, steps)
+        from baselines import soc_tabular_kernels
+        from soc_envs.kernels import pac_boy as kernels
+
+        game, tie_stream = kernels.stream(envs.uniforms, maze.NUM_FRUITS), kernels.stream(ties, 1)
+        rewards = kernels.rewards(self.config)
+        usual = game is not None and tie_stream is not None and rewards is not None
+        if not usual or not self._plain_for_kernel(acting_only=True) or not kernels.plain_state(envs.state, 1):
+            return super()._play_greedy(envs, ties, steps)
+
+        state = envs.state  # a fresh game of evaluate()'s own, played in place
+        arrays = (state.pacboy, state.ghosts, state.fruits, state.t)
+        tables = (self.fruit_q, self.ghost_q, self.ghost_table_of)
+        settings = (float(self.config.fruit_probability), int(self.config.max_steps), rewards)
+        scores, stats = soc_tabular_kernels.evaluate_kernel(steps, arrays, *game, *tie_stream, tables, settings)
+        return [(score, *row) for score, row in zip(scores.tolist(), stats.tolist(), strict=True)]
+
+    def _plain_for_kernel(self, acting_only: bool = False) -> bool:
+        """Whether the kernels do what the numpy loops would: our own methods, tables and streams as built.
+
+        ``acting_only``: for evaluation (the greedy policy), not training.
+        """
+        cls = type(self)
+        own = ("q_values", "_q_sum", "_q_one", "_ghost_rows")
+        if not acting_only:
+            own += ("_epsilon", "_train_q_values", "_learn", "_learn_one", "_active_fruits")
+        if any(getattr(cls, name) is not getattr(SoCTabularPacBoy, name) for name in own):
+            return False
+        if not acting_only and (type(self._train) is not PacBoyEnvs or self._train.config is not self.config):
+            return False
+        cells, actions = maze.NUM_CELLS, maze.NUM_ACTIONS
+        expected = (
+            (self.fruit_q, (maze.NUM_FRUITS, cells, actions), np.float64),
+            (self.ghost_q, (1 if self.share_ghost_table else maze.NUM_GHOSTS, cells, cells, actions), np.float64),
+            (self.ghost_table_of, (maze.NUM_GHOSTS,), np.int64),
+        )
+        for array, shape, dtype in expected:
+            if type(array) is not np.ndarray or array.shape != shape or array.dtype != dtype:
+                return False
+            if not array.flags.c_contiguous or not array.flags.writeable:
+                return False
+        if self.ghost_table_of.min() < 0 or self.ghost_table_of.max() >= self.ghost_q.shape[0]:
+            return False
+        # float rewards only: the numpy learner's Python arithmetic on an int reward (B = 1) keeps ints
+        config = self.config
+        floats = all(isinstance(v, float) for v in (config.fruit_reward, config.ghost_reward, self.epsilon))
+        return floats and isinstance(config.max_steps, (int, np.integer))
+
+    def _keep_powers(self, lr: float, count: int) -> np.ndarray:
+        """``(1 - lr) ** np.arange(count + 1)``, as ``sequential_update`` computes its powers (cached)."""
+        key = (lr, count)
+        if key not in self._powers:
+            self._powers[key] = (1.0 - lr) ** np.arange(count + 1)
+        return self._powers[key]
+
+    @classmethod
+    def load(cls, path: str | Path, backend: str = "auto") -> SoCTabularPacBoy:
+        """Rebuild a learner written by :meth:`save` (it continues bit for bit), training with ``backend``."""
+        backend = resolve_backend(backend)  # bad values raise before the file is read
+        learner = super().load(path)
+        learner.backend = backend
+        return learner
 
     # -- acting ----------------------------------------------------------------------------
     def q_values(self, state: PacBoyState) -> np.ndarray:

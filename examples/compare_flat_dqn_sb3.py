@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -35,10 +34,10 @@ import torch
 from stable_baselines3 import DQN
 from stable_baselines3.common.callbacks import BaseCallback
 
+from baselines.bench.speed_refs import make_sb3_dqn
 from baselines.dqn import DQNConfig
 from baselines.dqn_catch import EVAL_EPSILON, FlatDQNCatch, SoCDQNCatch
 from baselines.evaluation import evaluate_flat
-from baselines.sb3_extractors import PaperConvExtractor
 from soc_envs.envs.flat import CatchFlatEnv
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
@@ -48,39 +47,8 @@ EVAL_STEPS = 1000
 
 
 def make_sb3(config: DQNConfig, seed: int, total_steps: int) -> DQN:
-    """SB3's DQN with our network and ``config``'s hyper-parameters on flat Catch 24."""
-    return DQN(
-        "MlpPolicy",
-        CatchFlatEnv(size=SIZE),
-        learning_rate=config.learning_rate,
-        buffer_size=config.buffer_size,
-        learning_starts=config.learning_starts,
-        batch_size=config.batch_size,
-        tau=1.0,
-        gamma=config.gamma,
-        train_freq=config.train_freq,
-        gradient_steps=1,
-        target_update_interval=config.target_update,
-        exploration_fraction=config.epsilon_anneal_steps / total_steps,
-        exploration_initial_eps=config.epsilon_initial,
-        exploration_final_eps=config.epsilon_final,
-        max_grad_norm=math.inf,  # ours does not clip gradients (SB3's default clips at 10)
-        policy_kwargs={
-            "net_arch": [],
-            "normalize_images": False,
-            "features_extractor_class": PaperConvExtractor,
-            "optimizer_class": torch.optim.RMSprop,
-            "optimizer_kwargs": {
-                "alpha": config.rms_alpha,
-                "eps": config.rms_eps,
-                "momentum": config.momentum,
-                "foreach": True,
-            },
-        },
-        seed=seed,
-        device="cpu",
-        verbose=0,
-    )
+    """SB3's DQN with our network and ``config``'s hyper-parameters on flat Catch 24, annealing as ours."""
+    return make_sb3_dqn(config, SIZE, seed, exploration_fraction=config.epsilon_anneal_steps / total_steps)
 
 
 class EpochEval(BaseCallback):

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-from soc_envs.aggregators import PREFERENCES, Aggregator, MajorityVote, Projection, make_aggregator, vote_counts
+from soc_envs.aggregators import PREFERENCES, Aggregator, MajorityVote, Projection, SumQ, make_aggregator, vote_counts
 from soc_envs.core import catch, catch_soc, pac_boy, pac_boy_soc
 from soc_envs.core import pac_boy_maze as maze
 from soc_envs.core._validate import check_int
@@ -41,6 +41,7 @@ from soc_envs.core.catch import NUM_ACTIONS, Canvas, CatchConfig, paint
 from soc_envs.core.pac_boy import PacBoyConfig
 from soc_envs.core.rng import BatchUniforms
 from soc_envs.envs._checks import check_seed
+from soc_envs.kernels import resolve_backend
 
 
 def _seeds(seed: int | Sequence[int] | None, num_envs: int) -> list[int | None]:
@@ -52,6 +53,11 @@ def _seeds(seed: int | Sequence[int] | None, num_envs: int) -> list[int | None]:
         return [check_seed(s) for s in seed]
     base = check_seed(seed)
     return [base + i for i in range(num_envs)]
+
+
+def _fits_int64(dtype: np.dtype) -> bool:
+    """Whether every value of the integer ``dtype`` is exact as int64 (not uint64, not a non-integer)."""
+    return dtype.kind == "i" or (dtype.kind == "u" and dtype.itemsize < 8)
 
 
 class _VectorBase:
@@ -110,6 +116,8 @@ class CatchVectorEnv(_VectorBase):
         num_envs: B.
         aggregator: as for :mod:`soc_envs.catch_v0` (default: projection of ``low_0``).
         copy: fresh observation arrays each call (True) or the env's own buffers (False).
+        backend: ``"auto"`` (numba when installed), ``"numpy"`` or ``"numba"``: who runs the
+            step (:mod:`soc_envs.kernels`); the results are the same bits either way (tested).
         **config: ``size``, ``asi``, ``comm_reward``, ``comm_penalty``, ``bbox``,
             ``high_gamma``, ``low_gamma``, ``max_cycles`` as for :mod:`soc_envs.catch_v0`.
     """
@@ -117,13 +125,19 @@ class CatchVectorEnv(_VectorBase):
     possible_agents = ["high_0", "low_0"]
 
     def __init__(
-        self, num_envs: int, aggregator: str | Aggregator | None = None, copy: bool = True, **config: Any
+        self,
+        num_envs: int,
+        aggregator: str | Aggregator | None = None,
+        copy: bool = True,
+        backend: str = "auto",
+        **config: Any,
     ) -> None:
         agg = Projection() if aggregator is None else make_aggregator(aggregator)
         super().__init__(num_envs, agg)
         if not isinstance(copy, bool):
             raise TypeError(f"copy must be a bool, got {type(copy).__name__} {copy!r}")
         self.copy = copy
+        self.backend = resolve_backend(backend)
         max_cycles = config.pop("max_cycles", None)
         self.config = CatchConfig(max_steps=max_cycles, **config)
         self._tables, self._tables_config = catch_soc.step_tables(self.config), self.config
@@ -133,6 +147,18 @@ class CatchVectorEnv(_VectorBase):
         self._shapes = ((b, 1, n, n), (b, self._widths[1]))
         # copy=False: (observation, final observation) canvases per agent, made on first use
         self._canvases: dict[bool, tuple[Canvas, Canvas]] = {}
+        self._kernels = None  # soc_envs.kernels.catch, imported for the numba backend only
+        if self.backend == "numba":
+            from soc_envs.kernels import catch as kernels
+
+            self._kernels = kernels
+            self._parameters = kernels.parameters(self.config, self._tables)
+            self._ints: np.ndarray | None = None  # the state's integer fields as one matrix
+            self._final_shown = np.zeros((b, 4), dtype=np.int64)  # what the final buffers show (copy=False)
+            self._all_rows = np.arange(b, dtype=np.int64)
+            # copy=False: (observation, final observation) buffers and their read-only views
+            self._buffers: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
+            self._views: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
 
     def _int_actions(self, name: str, value: Any, high: int) -> np.ndarray:
         """``_array(name, value, (B,), True, high)``: a fresh int64[B] copy, or its errors."""
@@ -144,6 +170,8 @@ class CatchVectorEnv(_VectorBase):
         return self._array(name, value, (self.num_envs,), True, high)
 
     def _observe(self, state: catch_soc.CatchSoCState, final: bool = False) -> dict[str, np.ndarray]:
+        if self._kernels is not None:
+            return self._paint(state, final)
         pixels = (catch.screen_pixels(self.config, state.game), catch_soc.low_pixels(self.config, state))
         if self.copy:
             high, low = paint(pixels[0], self._widths[0]), paint(pixels[1], self._widths[1])
@@ -156,11 +184,52 @@ class CatchVectorEnv(_VectorBase):
             high, low = screen.show(pixels[0]), box.show(pixels[1][:2])
         return {"high_0": high.reshape(self._shapes[0]), "low_0": low}
 
+    def _paint(self, state: catch_soc.CatchSoCState, final: bool) -> dict[str, np.ndarray]:
+        """:meth:`_observe` with the numba kernel: every game's observations written from scratch."""
+        screen, box = self._screens(final)
+        g, config, box_table = state.game, self.config, self._parameters[-1]
+        self._kernels.paint(
+            g.ball_x,
+            g.ball_y,
+            g.paddle_x,
+            state.message,
+            config.size,
+            config.bbox,
+            box_table,
+            screen,
+            box,
+            self._all_rows,
+        )
+        return self._wrap(screen, box, final)
+
+    def _screens(self, final: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The (screen uint8[B, N*N], box uint8[B, W]) a numba step writes: fresh, or the env's buffers."""
+        b = self.num_envs
+        if self.copy:
+            return np.empty((b, self._widths[0]), dtype=np.uint8), np.empty((b, self._widths[1]), dtype=np.uint8)
+        if final not in self._buffers:
+            self._buffers[final] = buffers = (
+                np.zeros((b, self._widths[0]), np.uint8),
+                np.zeros(self._shapes[1], np.uint8),
+            )
+            views = tuple(buffer.view() for buffer in buffers)
+            for view in views:
+                view.flags.writeable = False  # a user's write would break the next in-place update
+            self._views[final] = views
+        return self._buffers[final]
+
+    def _wrap(self, screen: np.ndarray, box: np.ndarray, final: bool) -> dict[str, np.ndarray]:
+        if not self.copy:
+            screen, box = self._views[final]
+        return {"high_0": screen.reshape(self._shapes[0]), "low_0": box}
+
     def reset(self, seed: int | Sequence[int] | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Start B episodes; ``seed`` as in the module docs (None continues the streams)."""
         if seed is not None or self._uniforms is None:
             self._seed(seed)
         self._state = catch_soc.reset(self.config, self._uniforms)
+        if self._kernels is not None:
+            self._ints, self._state = self._kernels.state_matrix(self._state)
         return self._observe(self._state), {"decision_step": np.ones(self.num_envs, dtype=bool)}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -170,18 +239,32 @@ class CatchVectorEnv(_VectorBase):
             got = sorted(actions) if isinstance(actions, dict) else type(actions).__name__
             raise ValueError(f"actions must be a dict with keys {self.possible_agents}, got {got}")
         b = self.num_envs
-        messages = self._int_actions("high_0", actions["high_0"], self.config.num_messages)
+        if self._tables_config is not self.config:  # a replaced config: its own tables
+            self._tables, self._tables_config = catch_soc.step_tables(self.config), self.config
+            if self._kernels is not None:
+                self._parameters = self._kernels.parameters(self.config, self._tables)
         aggregator = self.aggregator
+        plain = type(aggregator) is Projection and aggregator.index == 0 and aggregator.epsilon == 0.0
+        if self._kernels is not None and plain:
+            # the usual call, int64[B] arrays: the kernel checks their range (and does nothing
+            # if one is out of it: the full checks below then raise their errors)
+            high, low = actions["high_0"], actions["low_0"]
+            if type(high) is np.ndarray and type(low) is np.ndarray and high.dtype == low.dtype == np.int64:
+                if high.shape == low.shape == (b,) and high.flags.c_contiguous and low.flags.c_contiguous:
+                    result = self._step_numba(high, low)
+                    if result is not None:
+                        return result
+        messages = self._int_actions("high_0", actions["high_0"], self.config.num_messages)
         if aggregator.input_kind == PREFERENCES:
             low = self._array("low_0", actions["low_0"], (b, NUM_ACTIONS), False, None)
         else:
             low = self._int_actions("low_0", actions["low_0"], NUM_ACTIONS)
-        if type(aggregator) is Projection and aggregator.index == 0 and aggregator.epsilon == 0.0:
+        if plain:
             flat = low  # what the aggregator returns (_array made a fresh int64 copy), without the call
         else:
             flat = aggregator(low[:, None], np.ones((b, 1), dtype=bool), NUM_ACTIONS, self._aggregator_uniforms)
-        if self._tables_config is not self.config:  # a replaced config: its own tables
-            self._tables, self._tables_config = catch_soc.step_tables(self.config), self.config
+        if self._kernels is not None:  # checked actions: the kernel finds them in range
+            return self._step_numba(messages, flat)
         outcome = catch_soc.step(self.config, self._state, messages, flat, self._tables)
         state = outcome.state
         done = outcome.terminated | outcome.truncated
@@ -200,6 +283,61 @@ class CatchVectorEnv(_VectorBase):
         self._state = state
         return observations, outcome.rewards, outcome.terminated, outcome.truncated, infos
 
+    def _end_episodes(
+        self, done: np.ndarray, screen: np.ndarray, box: np.ndarray, decision: np.ndarray, infos: dict[str, Any]
+    ) -> dict[str, np.ndarray]:
+        """Reset the games ``done`` (bool[B]) after a numba step; the final and the next observations."""
+        uniforms, state = self._uniforms, self._state
+        for i in np.flatnonzero(done)[uniforms._position[done] >= uniforms.block]:
+            # a block with no uniform left: refilled as BatchUniforms.draw(1, rows) would
+            uniforms._buffer[i] = uniforms.generators[i].random(uniforms.block)
+            uniforms._position[i] = 0
+        if self.copy:
+            final_screen, final_box = screen, box  # the fresh arrays of the step
+        else:
+            final_screen, final_box = self._screens(True)
+        ints, _, _, _, box_table = self._parameters
+        self._kernels.end_episodes(
+            self._ints, state.interval_return, done, uniforms._buffer, uniforms._position, ints, box_table,
+            self.config.initial_message, decision, screen, box, final_screen, final_box, self._final_shown,
+            not self.copy,
+        )  # fmt: skip
+        infos["final_observation"] = self._wrap(final_screen, final_box, True)
+        return self._paint(state, final=False) if self.copy else self._wrap(screen, box, False)
+
+    def _step_numba(
+        self, messages: np.ndarray, flat_actions: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict] | None:
+        """:meth:`step` by the numba kernel, from int64[B] messages and flat actions (the state changes in place).
+
+        Returns None, having changed nothing, when an action is out of range.
+        """
+        b, state = self.num_envs, self._state
+        rewards, flat_reward = np.empty((b, 2), dtype=np.float32), np.empty(b, dtype=np.float32)
+        flags = np.empty((4, b), dtype=bool)  # terminated, truncated, interval end, next decision
+        flat, interval_return, interval_length = np.empty(b, np.int64), np.empty(b), np.empty(b, np.int64)
+        screen, box = self._screens(False)
+        ended = self._kernels.step(
+            self._ints, state.interval_return, messages, flat_actions, *self._parameters,
+            rewards, flat_reward, flags, flat, interval_return, interval_length, screen, box, not self.copy,
+        )  # fmt: skip
+        if ended == self._kernels.INVALID:
+            return None
+        terminated, truncated, interval_end, decision = flags
+        infos: dict[str, Any] = {
+            "flat_action": flat,
+            "flat_reward": flat_reward,
+            "interval_end": interval_end,
+            "interval_reward": interval_return,
+            "interval_length": interval_length,
+        }
+        if ended:
+            observations = self._end_episodes(terminated | truncated, screen, box, decision, infos)
+        else:
+            observations = self._wrap(screen, box, False)
+        infos["decision_step"] = decision
+        return observations, rewards, terminated, truncated, infos
+
 
 class PacBoyVectorEnv(_VectorBase):
     """B Pac-Boy games with the SoC decomposition (see the module docs for shapes).
@@ -208,6 +346,13 @@ class PacBoyVectorEnv(_VectorBase):
         num_envs: B.
         action_type: "vote" or "q_values" (None: what the aggregator takes; "vote").
         aggregator: as for :mod:`soc_envs.pac_boy_v0`.
+        backend: ``"auto"`` (default: numba when installed, see
+            :func:`soc_envs.kernels.resolve_backend`), ``"numpy"`` or ``"numba"``. The numba
+            kernels (:mod:`soc_envs.kernels.pac_boy`) do a whole step in a few compiled loops
+            for the usual input (int votes with ``MajorityVote``, Q-values with ``SumQ``;
+            the game step for any aggregator) and give the same results bit for bit, random
+            streams included; anything else takes the numpy path. The resolved name is
+            ``self.backend``.
         **config: ``fruit_probability``, ``fruit_reward``, ``ghost_reward``, ``max_cycles``.
     """
 
@@ -218,6 +363,7 @@ class PacBoyVectorEnv(_VectorBase):
         num_envs: int,
         action_type: str | None = None,
         aggregator: str | Aggregator | None = None,
+        backend: str = "auto",
         **config: Any,
     ) -> None:
         from soc_envs.envs.pac_boy import _resolve_aggregator
@@ -225,6 +371,7 @@ class PacBoyVectorEnv(_VectorBase):
         super().__init__(num_envs, _resolve_aggregator(action_type, aggregator))
         max_cycles = config.pop("max_cycles", 300)
         self.config = PacBoyConfig(max_steps=max_cycles, **config)
+        self.backend = resolve_backend(backend)
         self._state: pac_boy.PacBoyState | None = None
         self._active: np.ndarray | None = None  # pac_boy_soc.active(self._state), a private copy
 
@@ -250,23 +397,35 @@ class PacBoyVectorEnv(_VectorBase):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Step all B games; finished games reset in the same call."""
         self._require_reset()
+        flat = self._kernel_flat(actions) if self.backend == "numba" else None
+        if flat is None:
+            flat = self._flat_actions(actions)
+        if self.backend == "numba":
+            result = self._kernel_step(flat)
+            if result is not None:
+                return result
+        return self._numpy_step(flat)
+
+    def _flat_actions(self, actions: Any) -> np.ndarray:
+        """int64[B]: the aggregator's flat actions for ``actions``, after checking them (numpy)."""
         b, n = self.num_envs, pac_boy_soc.NUM_AGENTS
         active, aggregator, ties = self._active, self.aggregator, self._aggregator_uniforms
         if aggregator.input_kind == PREFERENCES:
             outputs = self._array("the agents", actions, (b, n, maze.NUM_ACTIONS), False, None)
-            flat = aggregator(outputs, active, maze.NUM_ACTIONS, ties)
-        else:
-            outputs = np.asarray(actions)
-            integer = outputs.shape == (b, n) and np.issubdtype(outputs.dtype, np.integer)
-            if integer and type(aggregator) is MajorityVote and 0 <= outputs.min() and outputs.max() < maze.NUM_ACTIONS:
-                # every vote legal (checked once, here): count them as MajorityVote.scores does
-                flat = aggregator.decide(vote_counts(outputs, active, maze.NUM_ACTIONS), ties)
-            else:
-                if integer:
-                    # inactive agents' entries are ignored: only live votes must be legal
-                    outputs = outputs * active  # np.where(active, outputs, 0), cheaper
-                outputs = self._array("the agents", outputs, (b, n), True, maze.NUM_ACTIONS)
-                flat = aggregator(outputs, active, maze.NUM_ACTIONS, ties)
+            return aggregator(outputs, active, maze.NUM_ACTIONS, ties)
+        outputs = np.asarray(actions)
+        integer = outputs.shape == (b, n) and np.issubdtype(outputs.dtype, np.integer)
+        if integer and type(aggregator) is MajorityVote and 0 <= outputs.min() and outputs.max() < maze.NUM_ACTIONS:
+            # every vote legal (checked once, here): count them as MajorityVote.scores does
+            return aggregator.decide(vote_counts(outputs, active, maze.NUM_ACTIONS), ties)
+        if integer:
+            # inactive agents' entries are ignored: only live votes must be legal
+            outputs = outputs * active  # np.where(active, outputs, 0), cheaper
+        outputs = self._array("the agents", outputs, (b, n), True, maze.NUM_ACTIONS)
+        return aggregator(outputs, active, maze.NUM_ACTIONS, ties)
+
+    def _numpy_step(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """The game part of :meth:`step` on the numpy core."""
         outcome = pac_boy.step(self.config, self._state, flat, self._uniforms)
         state = outcome.state
         rewards = pac_boy_soc.agent_rewards(self.config, outcome)
@@ -285,3 +444,57 @@ class PacBoyVectorEnv(_VectorBase):
         infos["active"] = active
         self._state, self._active = state, active.copy()
         return observations, rewards, outcome.terminated, outcome.truncated, infos
+
+    # -- the numba backend (soc_envs.kernels.pac_boy): None where the input is unusual -------------
+    def _kernel_flat(self, actions: Any) -> np.ndarray | None:
+        """int64[B] flat actions from the compiled ``MajorityVote`` / ``SumQ``, or None (nothing drawn).
+
+        Covers int votes with an exact ``MajorityVote`` and float32 / float64 Q-values with an
+        exact ``SumQ``; an illegal live vote or a non-finite Q-value returns None, so the
+        numpy path raises its usual error.
+        """
+        from soc_envs.kernels import pac_boy as kernels
+
+        aggregator, b, n = self.aggregator, self.num_envs, pac_boy_soc.NUM_AGENTS
+        kind = type(aggregator)
+        if (kind is not MajorityVote and kind is not SumQ) or type(actions) is not np.ndarray:
+            return None
+        ties = kernels.stream(self._aggregator_uniforms, 2)
+        if ties is None or self._active.shape != (b, n) or self._active.dtype != bool:
+            return None
+        flat = np.empty(b, dtype=np.int64)
+        if kind is MajorityVote:
+            if actions.shape != (b, n) or not _fits_int64(actions.dtype):
+                return None
+            votes = np.ascontiguousarray(actions, dtype=np.int64)
+            ok = kernels.majority_vote_kernel(votes, self._active, aggregator.epsilon, *ties, flat)
+        else:
+            if actions.shape != (b, n, maze.NUM_ACTIONS) or actions.dtype not in (np.float32, np.float64):
+                return None
+            q = np.ascontiguousarray(actions)
+            ok = kernels.sum_q_kernel(q, self._active, aggregator.epsilon, *ties, flat)
+        return flat if ok else None
+
+    def _kernel_step(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict] | None:
+        """:meth:`_numpy_step` in one compiled call, or None (nothing changed) for unusual input or state."""
+        from soc_envs.kernels import pac_boy as kernels
+
+        config, state, b = self.config, self._state, self.num_envs
+        game = kernels.stream(self._uniforms, maze.NUM_FRUITS)
+        usual = type(flat) is np.ndarray and flat.dtype == np.int64 and flat.shape == (b,)
+        reward_settings = kernels.rewards(config)
+        if not usual or game is None or reward_settings is None or not kernels.plain_state(state, b):
+            return None
+        nxt = state.copy()  # the kernel updates in place; numpy's step makes a new state too
+        settings = (float(config.fruit_probability), int(config.max_steps), reward_settings)
+        games = (nxt.pacboy, nxt.ghosts, nxt.fruits, nxt.t)
+        *arrays, done = kernels.vector_step_kernel(flat, games, *settings, *game)
+        if done < 0:
+            return None
+        observations, rewards, terminated, truncated, flat_reward, active, final_observation, final_active = arrays
+        infos: dict[str, Any] = {"flat_action": flat, "flat_reward": flat_reward}
+        if done:
+            infos["final_observation"], infos["final_active"] = final_observation, final_active
+        infos["active"] = active
+        self._state, self._active = nxt, active.copy()
+        return observations, rewards, terminated, truncated, infos

@@ -19,7 +19,10 @@ from soc_envs.core.catch import SILENT, Canvas, CatchConfig, CatchState
 from soc_envs.core.catch_soc import CatchSoCState
 from soc_envs.core.rng import BatchUniforms, generators_from_seeds
 from soc_envs.envs.catch import HIGH_AGENT, LOW_AGENT, CatchEnv
+from soc_envs.kernels import numba_available
 from soc_envs.vector import CatchVectorEnv
+
+BACKENDS = ["numpy", "numba"] if numba_available() else ["numpy"]
 
 # -- the reference: the code before the fast paths ------------------------------------------------
 
@@ -456,11 +459,13 @@ VECTOR_CONFIGS = [
 ]
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("copy", [True, False])
 @pytest.mark.parametrize("kwargs", VECTOR_CONFIGS, ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()))
-def test_vector_env_equals_the_reference(kwargs, copy):
+def test_vector_env_equals_the_reference(kwargs, copy, backend):
     b, steps = 6, 80
-    venv, shadow = CatchVectorEnv(b, copy=copy, **kwargs), CatchVectorEnv(b, **kwargs)
+    venv = CatchVectorEnv(b, copy=copy, backend=backend, **kwargs)
+    shadow = CatchVectorEnv(b, backend="numpy", **kwargs)
     rng = np.random.default_rng(4)
     obs, infos = venv.reset(seed=[4, 8, 15, 16, 23, 42])
     shadow._seed([4, 8, 15, 16, 23, 42])  # the reference runs on the shadow's streams and aggregator
@@ -484,8 +489,10 @@ def test_vector_env_equals_the_reference(kwargs, copy):
     assert ends >= 3
 
 
-def test_vector_copy_true_returns_fresh_arrays_and_copy_false_its_buffers():
-    fresh, shared = CatchVectorEnv(3, size=6, bbox=3), CatchVectorEnv(3, size=6, bbox=3, copy=False)
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_vector_copy_true_returns_fresh_arrays_and_copy_false_its_buffers(backend):
+    fresh = CatchVectorEnv(3, size=6, bbox=3, backend=backend)
+    shared = CatchVectorEnv(3, size=6, bbox=3, copy=False, backend=backend)
     actions = {"high_0": np.array([0, 1, 2]), "low_0": np.array([2, 1, 0])}
     kept_fresh, kept_shared = [fresh.reset(seed=0)[0]], [shared.reset(seed=0)[0]]
     values = [{a: o.copy() for a, o in kept_fresh[0].items()}]

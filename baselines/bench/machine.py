@@ -9,7 +9,18 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
-PACKAGES = ("soc-envs", "numpy", "gymnasium", "pettingzoo", "torch", "stable-baselines3", "tqdm", "matplotlib", "ray")
+PACKAGES = (
+    "soc-envs",
+    "numpy",
+    "numba",
+    "gymnasium",
+    "pettingzoo",
+    "torch",
+    "stable-baselines3",
+    "tqdm",
+    "matplotlib",
+    "ray",
+)
 
 
 def versions() -> dict[str, str | None]:

@@ -148,11 +148,13 @@ def _bsuite_catch(size: int) -> Callable[[bool], tuple[Timed, Timed]]:
 
 
 # -- vector envs ----------------------------------------------------------------------------------
-def _vector_catch(num_envs: int, size: int, copy: bool = True) -> Callable[[bool], tuple[Timed, Timed]]:
+def _vector_catch(
+    num_envs: int, size: int, copy: bool = True, backend: str = "auto"
+) -> Callable[[bool], tuple[Timed, Timed]]:
     def build(quick: bool) -> tuple[Timed, Timed]:
         from soc_envs.vector import CatchVectorEnv
 
-        env = CatchVectorEnv(num_envs, size=size, copy=copy)
+        env = CatchVectorEnv(num_envs, size=size, copy=copy, backend=backend)
         env.reset(seed=0)
         actions = np.random.default_rng(0).integers(0, 3, (64, 2, num_envs))
 
@@ -184,11 +186,11 @@ def _vector_catch_bandwidth(num_envs: int, size: int) -> Callable[[bool], tuple[
     return build
 
 
-def _vector_pac_boy(num_envs: int) -> Callable[[bool], tuple[Timed, Timed]]:
+def _vector_pac_boy(num_envs: int, backend: str = "auto") -> Callable[[bool], tuple[Timed, Timed]]:
     def build(quick: bool) -> tuple[Timed, Timed]:
         from soc_envs.vector import PacBoyVectorEnv
 
-        env = PacBoyVectorEnv(num_envs)
+        env = PacBoyVectorEnv(num_envs, backend=backend)
         env.reset(seed=0)
         votes = np.random.default_rng(0).integers(0, 4, (64, num_envs, 77))
 
@@ -203,13 +205,13 @@ def _vector_pac_boy(num_envs: int) -> Callable[[bool], tuple[Timed, Timed]]:
 
 
 # -- learners -------------------------------------------------------------------------------------
-def _soc_tabular(num_envs: int) -> Callable[[bool], tuple[Timed, Timed]]:
+def _soc_tabular(num_envs: int, backend: str = "auto") -> Callable[[bool], tuple[Timed, Timed]]:
     def build(quick: bool) -> tuple[Timed, Timed]:
         from baselines.pac_boy_driver import PacBoyEnvs
         from baselines.soc_tabular import SoCTabularPacBoy
         from soc_envs.core.rng import BatchUniforms
 
-        learner = SoCTabularPacBoy(seed=0, num_envs=num_envs)
+        learner = SoCTabularPacBoy(seed=0, num_envs=num_envs, backend=backend)
         envs = PacBoyEnvs(learner.config, [np.random.default_rng([1, i]) for i in range(num_envs)])
         pick = BatchUniforms([np.random.default_rng([2, i]) for i in range(num_envs)])
         four = np.full(num_envs, 4)
@@ -308,6 +310,10 @@ def cases() -> list[Case]:
     for b in (1024, 8192):
         name = f"vector_catch24 B={b} copy=False"
         out.append(Case(name, "numpy loop", _vector_catch(b, 24, copy=False), ((50, 5), (50, 5))))
+    # the numpy backend (the batched cores alone) next to the default one (numba when installed)
+    for copy in (True, False):
+        name = f"vector_catch24 B=1024 copy={copy} backend=numpy"
+        out.append(Case(name, "numpy loop", _vector_catch(1024, 24, copy=copy, backend="numpy"), ((50, 5), (50, 5))))
     for b in (64, 1024):
         out.append(
             Case(
@@ -320,10 +326,13 @@ def cases() -> list[Case]:
     out.append(Case("vector_catch84 B=64", "numpy loop", _vector_catch(64, 84), ((50, 5), (50, 5))))
     for b in (64, 1024):
         out.append(Case(f"vector_pac_boy B={b}", "numpy loop", _vector_pac_boy(b), ((20, 3), (20, 3))))
+    name = "vector_pac_boy B=1024 backend=numpy"
+    out.append(Case(name, "numpy loop", _vector_pac_boy(1024, backend="numpy"), ((20, 3), (20, 3))))
     for b in (1, 256):
-        out.append(
-            Case(f"soc_tabular_pac_boy B={b}", "the same games, random play", _soc_tabular(b), ((200, 20), (200, 20)))
-        )
+        for backend in ("auto", "numpy"):
+            name = f"soc_tabular_pac_boy B={b}" + ("" if backend == "auto" else " backend=numpy")
+            chunks = ((200, 20), (200, 20))
+            out.append(Case(name, "the same games, random play", _soc_tabular(b, backend), chunks))
     for freq in (4, 1):
         for kind in ("flat_dqn", "seeds"):
             label = "flat_dqn" if kind == "flat_dqn" else "flat_dqn_seeds S=1"
@@ -404,6 +413,7 @@ def _in_subprocess(case: Case, seconds: float, quick: bool) -> dict[str, Any] | 
 def run(seconds: float, quick: bool, only: str | None, in_process: bool) -> dict[str, Any]:
     """Every case matching the regular expression ``only`` (all: None): ``{"machine": ..., "results": [...]}``."""
     from baselines.bench.machine import machine, versions
+    from soc_envs.kernels import resolve_backend
 
     selected = [c for c in cases() if only is None or re.search(only, c.name)]
     results, skipped = [], []
@@ -423,6 +433,7 @@ def run(seconds: float, quick: bool, only: str | None, in_process: bool) -> dict
         **machine(),
         "load_average": list(_load_average()),
         "versions": versions(),
+        "backend": resolve_backend("auto"),  # what the cases without "backend=" in their name ran
         "seconds_per_case": seconds,
         "quick": quick,
         "isolated": not in_process,
@@ -495,4 +506,3 @@ def _child(argv: list[str]) -> int:
 
 if __name__ == "__main__":
     sys.exit(_child(sys.argv[1:]))
-

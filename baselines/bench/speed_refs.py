@@ -210,10 +210,13 @@ def write_bandwidth(num_bytes: int, seconds: float) -> float:
     return num_bytes / best
 
 
-def make_sb3_dqn(config: Any, size: int, seed: int) -> Any:
+def make_sb3_dqn(config: Any, size: int, seed: int, exploration_fraction: float = 0.1) -> Any:
     """SB3's DQN on flat Catch with our network (``PaperConvTrunk``, ``net_arch=[]``) and ``config`` 's settings.
 
-    ``exploration_fraction`` is left for the caller to set (SB3 counts it in the whole run).
+    Also ``examples/compare_flat_dqn_sb3.py``'s SB3 agent. SB3 anneals epsilon over
+    ``exploration_fraction`` of the ``total_timesteps`` it is given, so a caller that
+    wants ours (``config.epsilon_anneal_steps``) passes that over its run's length; the
+    speed benchmark times the steady state with epsilon fixed, where it does not matter.
     """
     import torch
     from stable_baselines3 import DQN
@@ -233,9 +236,10 @@ def make_sb3_dqn(config: Any, size: int, seed: int) -> Any:
         train_freq=config.train_freq,
         gradient_steps=1,
         target_update_interval=config.target_update,
+        exploration_fraction=exploration_fraction,
         exploration_initial_eps=config.epsilon_initial,
         exploration_final_eps=config.epsilon_final,
-        max_grad_norm=math.inf,  # ours does not clip gradients
+        max_grad_norm=math.inf,  # ours does not clip gradients (SB3's default clips at 10)
         policy_kwargs={
             "net_arch": [],
             "normalize_images": False,
