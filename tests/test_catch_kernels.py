@@ -13,30 +13,13 @@ import sys
 
 import numpy as np
 import pytest
+from bitwise import assert_same
 
 from soc_envs import kernels
 from soc_envs.aggregators import PREFERENCES, Projection
 from soc_envs.vector import CatchVectorEnv
 
 pytest.importorskip("numba")
-
-
-def assert_same(got, expected, where=""):
-    """Equal values, dtypes, shapes and float sign bits, through dicts and tuples."""
-    if isinstance(expected, dict):
-        assert sorted(got) == sorted(expected), where
-        for key in expected:
-            assert_same(got[key], expected[key], f"{where}[{key}]")
-    elif isinstance(expected, tuple):
-        assert len(got) == len(expected), where
-        for i, (g, e) in enumerate(zip(got, expected, strict=True)):
-            assert_same(g, e, f"{where}[{i}]")
-    else:
-        got, expected = np.asarray(got), np.asarray(expected)
-        assert got.dtype == expected.dtype and got.shape == expected.shape, where
-        np.testing.assert_array_equal(got, expected, err_msg=where)
-        if expected.dtype.kind == "f":
-            np.testing.assert_array_equal(np.signbit(got), np.signbit(expected), err_msg=where)
 
 
 def snapshot(result):

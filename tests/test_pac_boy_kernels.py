@@ -12,6 +12,7 @@ import sys
 
 import numpy as np
 import pytest
+from bitwise import assert_same as _assert_same
 
 from baselines.pac_boy_driver import sequential_update
 from baselines.soc_tabular import SoCTabularPacBoy
@@ -19,21 +20,6 @@ from soc_envs import kernels
 from soc_envs.aggregators import MajorityVote, MaxQ, RankVote, SumQ
 from soc_envs.core.rng import BatchUniforms
 from soc_envs.vector import PacBoyVectorEnv
-
-
-def _assert_same(a, b, where="") -> None:
-    """Equal values, dtypes and shapes, bit for bit (nested dicts / tuples of arrays)."""
-    if isinstance(a, dict):
-        assert a.keys() == b.keys(), where
-        for key in a:
-            _assert_same(a[key], b[key], f"{where}/{key}")
-    elif isinstance(a, tuple):
-        assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            _assert_same(x, y, f"{where}[{i}]")
-    else:
-        assert type(a) is type(b) and a.dtype == b.dtype and a.shape == b.shape, where
-        assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), where  # bits: signed zeros too
 
 
 def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
