@@ -145,10 +145,11 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         """Run ``batch_steps`` batch steps in :func:`baselines.soc_tabular_kernels.train_kernel`; False if it cannot."""
         from baselines import soc_tabular_kernels
         from soc_envs.kernels import pac_boy as kernels
+        from soc_envs.kernels.streams import stream
 
         if not self._plain_for_kernel():
             return False
-        game, explore = kernels.stream(self._train.uniforms, maze.NUM_FRUITS), kernels.stream(self._explore, 2)
+        game, explore = stream(self._train.uniforms, maze.NUM_FRUITS), stream(self._explore, 2)
         state = self._train.state.copy()  # in place on copies: the old state object stays as it was
         if game is None or explore is None or not kernels.plain_state(state, self.num_envs):
             return False
@@ -172,8 +173,9 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
             return super()._play_greedy(envs, ties, steps)
         from baselines import soc_tabular_kernels
         from soc_envs.kernels import pac_boy as kernels
+        from soc_envs.kernels.streams import stream
 
-        game, tie_stream = kernels.stream(envs.uniforms, maze.NUM_FRUITS), kernels.stream(ties, 1)
+        game, tie_stream = stream(envs.uniforms, maze.NUM_FRUITS), stream(ties, 1)
         rewards = kernels.rewards(self.config)
         usual = game is not None and tie_stream is not None and rewards is not None
         if not usual or not self._plain_for_kernel(acting_only=True) or not kernels.plain_state(envs.state, 1):

@@ -30,7 +30,8 @@ import numpy as np
 
 from soc_envs.core import pac_boy_maze as maze
 from soc_envs.kernels import jit
-from soc_envs.kernels.pac_boy import any_fruit, decide_all, flat_reward, refill, reset_game, start_of, step_game
+from soc_envs.kernels.pac_boy import any_fruit, decide_all, flat_reward, reset_game, step_game
+from soc_envs.kernels.streams import refill, start_of
 
 _FRUITS = maze.NUM_FRUITS
 _GHOSTS = maze.NUM_GHOSTS
@@ -282,7 +283,7 @@ def train_kernel(
         state: ``(pacboy int64[B], ghosts int64[B, 2], fruits bool[B, 75], t int64[B])``,
             the training games (after any reset), overwritten.
         game_buffer: float64[B, block], the training games' uniforms
-            (:func:`soc_envs.kernels.pac_boy.stream`).
+            (:func:`soc_envs.kernels.streams.stream`).
         game_position: int64[B], their read positions.
         game_generators: their generators (typed list).
         explore_buffer: float64[B, block], the exploration stream's uniforms.
@@ -393,7 +394,7 @@ def evaluate_kernel(
     Args:
         steps: how many steps.
         state: ``(pacboy int64[1], ghosts int64[1, 2], fruits bool[1, 75], t int64[1])``.
-        game_buffer: float64[1, block], the game's uniforms (:func:`soc_envs.kernels.pac_boy.stream`).
+        game_buffer: float64[1, block], the game's uniforms (:func:`soc_envs.kernels.streams.stream`).
         game_position: int64[1], their read position.
         game_generators: their generator (typed list).
         tie_buffer: float64[1, block], the tie stream's uniforms.

@@ -155,7 +155,6 @@ class CatchVectorEnv(_VectorBase):
             self._parameters = kernels.parameters(self.config, self._tables)
             self._ints: np.ndarray | None = None  # the state's integer fields as one matrix
             self._final_shown = np.zeros((b, 4), dtype=np.int64)  # what the final buffers show (copy=False)
-            self._all_rows = np.arange(b, dtype=np.int64)
             # copy=False: (observation, final observation) buffers and their read-only views
             self._buffers: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
             self._views: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
@@ -189,16 +188,7 @@ class CatchVectorEnv(_VectorBase):
         screen, box = self._screens(final)
         g, config, box_table = state.game, self.config, self._parameters[-1]
         self._kernels.paint(
-            g.ball_x,
-            g.ball_y,
-            g.paddle_x,
-            state.message,
-            config.size,
-            config.bbox,
-            box_table,
-            screen,
-            box,
-            self._all_rows,
+            g.ball_x, g.ball_y, g.paddle_x, state.message, config.size, config.bbox, box_table, screen, box
         )
         return self._wrap(screen, box, final)
 
@@ -288,18 +278,17 @@ class CatchVectorEnv(_VectorBase):
         self, done: np.ndarray, screen: np.ndarray, box: np.ndarray, decision: np.ndarray, infos: dict[str, Any]
     ) -> dict[str, np.ndarray]:
         """Reset the games ``done`` (bool[B]) after a numba step; the final and the next observations."""
-        uniforms, state = self._uniforms, self._state
-        for i in np.flatnonzero(done)[uniforms._position[done] >= uniforms.block]:
-            # a block with no uniform left: refilled as BatchUniforms.draw(1, rows) would
-            uniforms._buffer[i] = uniforms.generators[i].random(uniforms.block)
-            uniforms._position[i] = 0
+        from soc_envs.kernels.streams import stream
+
+        state = self._state
+        buffer, position, generators = stream(self._uniforms, 1)  # the env's own plain BatchUniforms
         if self.copy:
             final_screen, final_box = screen, box  # the fresh arrays of the step
         else:
             final_screen, final_box = self._screens(True)
         ints, _, _, _, box_table = self._parameters
         self._kernels.end_episodes(
-            self._ints, state.interval_return, done, uniforms._buffer, uniforms._position, ints, box_table,
+            self._ints, state.interval_return, done, buffer, position, generators, ints, box_table,
             self.config.initial_message, decision, screen, box, final_screen, final_box, self._final_shown,
             not self.copy,
         )  # fmt: skip
@@ -455,12 +444,13 @@ class PacBoyVectorEnv(_VectorBase):
         numpy path raises its usual error.
         """
         from soc_envs.kernels import pac_boy as kernels
+        from soc_envs.kernels.streams import stream
 
         aggregator, b, n = self.aggregator, self.num_envs, pac_boy_soc.NUM_AGENTS
         kind = type(aggregator)
         if (kind is not MajorityVote and kind is not SumQ) or type(actions) is not np.ndarray:
             return None
-        ties = kernels.stream(self._aggregator_uniforms, 2)
+        ties = stream(self._aggregator_uniforms, 2)
         if ties is None or self._active.shape != (b, n) or self._active.dtype != bool:
             return None
         flat = np.empty(b, dtype=np.int64)
@@ -479,9 +469,10 @@ class PacBoyVectorEnv(_VectorBase):
     def _kernel_step(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict] | None:
         """:meth:`_numpy_step` in one compiled call, or None (nothing changed) for unusual input or state."""
         from soc_envs.kernels import pac_boy as kernels
+        from soc_envs.kernels.streams import stream
 
         config, state, b = self.config, self._state, self.num_envs
-        game = kernels.stream(self._uniforms, maze.NUM_FRUITS)
+        game = stream(self._uniforms, maze.NUM_FRUITS)
         usual = type(flat) is np.ndarray and flat.dtype == np.int64 and flat.shape == (b,)
         reward_settings = kernels.rewards(config)
         if not usual or game is None or reward_settings is None or not kernels.plain_state(state, b):

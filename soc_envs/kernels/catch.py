@@ -18,6 +18,7 @@ import numpy as np
 from soc_envs.core.catch import SILENT, CatchConfig, CatchState, box_pixels_one
 from soc_envs.core.catch_soc import CatchSoCState, StepTables
 from soc_envs.kernels import jit
+from soc_envs.kernels.streams import refill, start_of
 
 NO_LIMIT = -1
 """``max_steps`` of a config without truncation, as the kernels take it."""
@@ -200,8 +201,8 @@ def step(
 
 
 @jit
-def paint(ball_x, ball_y, paddle_x, message, size, bbox, box_table, screen, box, rows):
-    """Write the observations of the games ``rows`` (int64[R]) from scratch (after resets).
+def paint(ball_x, ball_y, paddle_x, message, size, bbox, box_table, screen, box):
+    """Write every game's observations from scratch (a reset, or fresh arrays after episode ends).
 
     Args:
         ball_x: int64[B], the state, as ``ball_y``, ``paddle_x`` and ``message``.
@@ -211,13 +212,11 @@ def paint(ball_x, ball_y, paddle_x, message, size, bbox, box_table, screen, box,
         size: N.
         bbox: the box side.
         box_table: int64[N * (2N - 1)], :func:`box_table`.
-        screen: uint8[B, N * N] out (rows ``rows`` only).
-        box: uint8[B, bbox**2 + M] out (rows ``rows`` only).
-        rows: int64[R], the games to paint.
+        screen: uint8[B, N * N] out.
+        box: uint8[B, bbox**2 + M] out.
     """
     bottom = size - 1
-    for r in range(rows.shape[0]):
-        i = rows[r]
+    for i in range(ball_x.shape[0]):
         screen[i, :] = 0
         box[i, :] = 0
         screen[i, ball_y[i] * size + ball_x[i]] = 1
@@ -244,6 +243,7 @@ def end_episodes(
     done,
     uniforms,
     positions,
+    generators,
     ints,
     box_table,
     initial_message,
@@ -257,8 +257,8 @@ def end_episodes(
 ):
     """Reset the games that ended, in place (:func:`soc_envs.core.catch_soc.reset_rows`).
 
-    Each reset game reads its next uniform from its block as ``BatchUniforms.draw(1, rows)``
-    does (the caller refilled the blocks that had none left). With ``incremental`` it also
+    Each reset game reads its next uniform as ``BatchUniforms.draw(1, rows)`` does
+    (:mod:`soc_envs.kernels.streams`: a block with none left is refilled first). With ``incremental`` it also
     updates the in-place buffers: the final-observation buffers of every game (as the
     numpy env paints them: all B games' observations before the resets) and the
     observation buffers of the reset games.
@@ -267,8 +267,9 @@ def end_episodes(
         state: int64[6, B], as :func:`step`'s.
         interval_return: float64[B].
         done: bool[B], the games to reset.
-        uniforms: float64[B, block], ``BatchUniforms._buffer``.
-        positions: int64[B], ``BatchUniforms._position`` (advanced by one per reset game).
+        uniforms: float64[B, block], the reset stream's uniforms (:func:`soc_envs.kernels.streams.stream`).
+        positions: int64[B], their read positions (advanced by one per reset game).
+        generators: their generators (typed list).
         ints: int64[5] from :func:`parameters`.
         box_table: int64[N * (2N - 1)], :func:`box_table`.
         initial_message: the message a new episode starts with.
@@ -294,8 +295,10 @@ def end_episodes(
             s[0], s[1], s[2], s[3] = bx, by, px, message
         if not done[i]:
             continue
-        u = uniforms[i, positions[i]]
-        positions[i] += 1
+        start = start_of(positions, i, 1, uniforms.shape[1])
+        if start < 0:
+            start = refill(uniforms, positions, generators, i, 1)
+        u = uniforms[i, start]
         ball_x = min(np.int64(u * size), size - 1)  # BatchUniforms.choice: min(int(u * N), N - 1)
         state[BALL_X, i], state[BALL_Y, i], state[PADDLE_X, i], state[T, i] = ball_x, 0, size // 2, 0
         state[MESSAGE, i], state[INTERVAL_LENGTH, i] = initial_message, 0
