@@ -46,7 +46,7 @@ def _steady_learner(method: Method, seed: int) -> Any:
     kwargs = dict(method.kwargs)
     kwargs.pop("pretrain", None)  # pre-training is timed as training steps (same loop, random policy)
     if method.learner in ("soc_dqn", "flat_dqn"):
-        from baselines.dqn import DQNConfig
+        from baselines.dqn.agent import DQNConfig
 
         kwargs["config"] = DQNConfig(epsilon_anneal_steps=0, epsilon_initial=DQNConfig().epsilon_final)
     kwargs.update(_STEADY.get(method.learner, {}))

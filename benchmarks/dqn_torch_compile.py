@@ -20,8 +20,8 @@ import time
 import numpy as np
 import torch
 
-from baselines.dqn import DQNAgent
-from baselines.dqn_catch import FlatDQNCatch
+from baselines.dqn.agent import DQNAgent
+from baselines.dqn.catch import FlatDQNCatch
 
 MODES = ("default", "max-autotune-no-cudagraphs")
 

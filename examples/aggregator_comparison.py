@@ -3,7 +3,7 @@
     python examples/aggregator_comparison.py             # 100k training steps, about 30 s
     python examples/aggregator_comparison.py --smoke     # seconds (CI)
 
-The paper's SoC agents (:class:`baselines.soc_tabular.SoCTabularPacBoy`: a Q-table per fruit
+The paper's SoC agents (:class:`baselines.tabular.soc_pac_boy.SoCTabularPacBoy`: a Q-table per fruit
 agent and one shared by the ghost agents) are trained once, with the paper's aggregator
 (sum of Q-values, epsilon 0.1). Then the *same* tables play greedily through
 ``pac_boy_v0.parallel_env(aggregator=...)`` with each aggregator on the same evaluation
@@ -26,8 +26,8 @@ import time
 
 import numpy as np
 
-from baselines.evaluation import evaluate_parallel
-from baselines.soc_tabular import SoCTabularPacBoy
+from baselines.common.evaluation import evaluate_parallel
+from baselines.tabular.soc_pac_boy import SoCTabularPacBoy
 from soc_envs import pac_boy_v0
 
 AGGREGATORS = ("sum", "max", "majority_vote", "rank_vote")

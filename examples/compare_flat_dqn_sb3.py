@@ -3,7 +3,7 @@
 Three parts (``--part``), each writing to ``docs/results/``:
 
 - ``speed``: env steps/s of our :class:`FlatDQNCatch` and of SB3's ``DQN`` with the same
-  network (our :class:`~baselines.sb3_extractors.PaperConvExtractor` as SB3's features
+  network (our :class:`~baselines.sb3.extractors.PaperConvExtractor` as SB3's features
   extractor, ``net_arch=[]``) and the
   same hyper-parameters on flat Catch 24, one torch thread, measured after
   ``learning_starts`` -> ``dqn_speed_catch24.csv``.
@@ -35,9 +35,9 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.callbacks import BaseCallback
 
 from baselines.bench.speed_refs import make_sb3_dqn
-from baselines.dqn import DQNConfig
-from baselines.dqn_catch import EVAL_EPSILON, FlatDQNCatch, SoCDQNCatch
-from baselines.evaluation import evaluate_flat
+from baselines.common.evaluation import evaluate_flat
+from baselines.dqn.agent import DQNConfig
+from baselines.dqn.catch import EVAL_EPSILON, FlatDQNCatch, SoCDQNCatch
 from soc_envs.envs.flat import CatchFlatEnv
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"

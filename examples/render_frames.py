@@ -13,8 +13,8 @@ from pathlib import Path
 import matplotlib.image
 import numpy as np
 
-from baselines.scripted import catch_scripted, random_actions
 from soc_envs import catch_v0, pac_boy_v0
+from soc_envs.policies import catch_scripted, random_actions
 
 
 def frame_after(env, policy, steps: int, seed: int) -> np.ndarray:

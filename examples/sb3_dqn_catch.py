@@ -11,7 +11,7 @@ the paper's point.
 
 The flat view ``soc_envs/Catch-v0`` is the whole screen, ``uint8[1, N, N]`` with values 0..1,
 3 actions, +1 / -1 when the ball lands. The network is the paper's (conv 16, conv 32,
-dense 256: ``baselines.sb3_extractors.PaperConvExtractor``); ``normalize_images=False``
+dense 256: ``baselines.sb3.extractors.PaperConvExtractor``); ``normalize_images=False``
 because the pixels are 0/1, not 0..255. The learners issue's full protocol and curves
 are in ``docs/learners_sb3.md``; this is the shortest working recipe.
 """
@@ -28,7 +28,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
 import soc_envs  # noqa: F401 - registers soc_envs/Catch-v0
-from baselines.sb3_extractors import PaperConvExtractor
+from baselines.sb3.extractors import PaperConvExtractor
 
 
 def main() -> None:

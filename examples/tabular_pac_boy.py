@@ -21,8 +21,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from baselines.linear_q import LinearQPacBoy
-from baselines.soc_tabular import SoCTabularPacBoy
+from baselines.linear.pac_boy import LinearQPacBoy
+from baselines.tabular.soc_pac_boy import SoCTabularPacBoy
 
 LEARNERS = {"soc_tabular": SoCTabularPacBoy, "linear": LinearQPacBoy}
 TRANSFER = ["soc_tabular", "soc_tabular+ghosts", "soc_tabular+fruits", "soc_tabular+both"]

@@ -12,7 +12,7 @@ What it shows, top to bottom:
    high agent to follow, the paper's communication bonus would only pay the paddle for
    standing still, so ``comm_reward=0``: the low agent is paid for catches alone, and
    learns to track the ball once it enters its box (catching every ball needs the high
-   agent too: ``baselines.dqn_catch.SoCDQNCatch``).
+   agent too: ``baselines.dqn.catch.SoCDQNCatch``).
 3. TorchRL's ``Collector``, replay buffer, ``DQNLoss`` (with the low group's keys) and
    ``SoftUpdate`` do the rest. The discount is 0.9, not the paper's 0.65 for the low
    agent: alone it must plan the whole approach to a ball it saw 14 rows up.

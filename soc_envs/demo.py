@@ -40,7 +40,7 @@ def play(make_env: Callable, policy: Callable, episodes: int, seed: int) -> dict
 
 def main(argv: list[str] | None = None) -> None:
     """Print a table: env, policy, episodes, mean score +- std, mean steps per episode."""
-    from baselines.scripted import catch_scripted, random_actions
+    from soc_envs.policies import catch_scripted, random_actions
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=20, help="episodes per (env, policy)")

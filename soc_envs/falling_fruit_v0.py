@@ -32,7 +32,7 @@ independent; the arm agent sees the body, which the body agent moves: it depends
 body agent. In ``cyclic`` both see the basket, which both move: each depends on the
 other. Train acyclic agents in parallel or in the order of
 ``env.dependency_graph().convergence_order()``; cyclic agents have no guarantee in
-parallel (``baselines.small_tabular`` warns) and can use grouped coordinate descent.
+parallel (``baselines.tabular.small_examples`` warns) and can use grouped coordinate descent.
 
 Every agent's step info carries ``flat_action`` and ``flat_reward``.
 

@@ -27,7 +27,7 @@ fruits on distinct uniformly random cells other than the robot's; truncation aft
 steps; the axes agents' alignment reward is paid at every step (so staying aligned is
 their unique best move). The axes agents' local MDPs have no terminal state: the end of
 the flat episode (the fruit eaten) is, for them, a time limit, and a learner should
-bootstrap through it (the tabular learner of :mod:`baselines.small_tabular` does).
+bootstrap through it (the tabular learner of :mod:`baselines.tabular.small_examples` does).
 
 **Why independent.** A ``fruit_j`` agent is an ensemble agent: it learns Q over the flat
 actions, off-policy from the action the aggregator took, so the other agents' choices

@@ -205,8 +205,9 @@ def test_import_soc_envs_and_the_numpy_backend_do_not_import_numba():
 
 
 def test_the_kernel_cache_is_named_after_every_kernel_source(monkeypatch, tmp_path):
-    names = {path.name for path in kernels.kernel_sources()}
-    assert {"__init__.py", "catch.py", "pac_boy.py", "soc_tabular_kernels.py"} <= names
+    sources = kernels.kernel_sources()
+    assert {"__init__.py", "catch.py", "pac_boy.py", "streams.py"} <= {path.name for path in sources}
+    assert all("soc_envs" in path.parts for path in sources)  # soc_envs never reads baselines' files
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     folder = kernels.cache_dir.__wrapped__()
     assert folder.startswith(str(tmp_path)) and folder == kernels.cache_dir.__wrapped__()
@@ -215,3 +216,7 @@ def test_the_kernel_cache_is_named_after_every_kernel_source(monkeypatch, tmp_pa
     other = kernels.cache_dir.__wrapped__()
     assert other.startswith(str(tmp_path / "xdg" / "soc-envs" / "numba"))
     assert other.rsplit("/", 1)[1] == folder.rsplit("/", 1)[1]  # the same sources, the same hash
+    from baselines.tabular import soc_pac_boy_kernels
+
+    learner_key = kernels.cache_dir.__wrapped__((soc_pac_boy_kernels.__file__,))
+    assert learner_key != other  # a learner's kernels get a key of their own

@@ -1,4 +1,4 @@
-"""Our DQN (baselines.dqn) and the Catch DQN learners (baselines.dqn_catch)."""
+"""Our DQN (baselines.dqn.agent) and the Catch DQN learners (baselines.dqn.catch)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import pytest
 import torch
 from torch import nn
 
-from baselines.dqn import DQNAgent, DQNConfig, ReplayBuffer, Transition
-from baselines.dqn_catch import EVAL_EPSILON, FlatDQNCatch, SoCDQNCatch
-from baselines.learner import Learner, run_epochs
+from baselines.common.learner import Learner, run_epochs
+from baselines.dqn.agent import DQNAgent, DQNConfig, ReplayBuffer, Transition
+from baselines.dqn.catch import EVAL_EPSILON, FlatDQNCatch, SoCDQNCatch
 from soc_envs.core.catch import SILENT
 
 torch.set_num_threads(1)
@@ -272,8 +272,8 @@ def test_smoke(kind, size):
 
 @pytest.mark.parametrize("size", [24, 48, 84])
 def test_every_pixel_reaches_the_q_values(size):
-    # the unpadded Catch 24 net never saw the bottom rows, i.e. the paddle (see baselines/networks.py)
-    from baselines.networks import PaperQNetwork
+    # the unpadded Catch 24 net never saw the bottom rows, i.e. the paddle (see baselines/dqn/networks.py)
+    from baselines.dqn.networks import PaperQNetwork
 
     torch.manual_seed(0)
     net = PaperQNetwork((1, size, size), 3)
@@ -302,11 +302,11 @@ def test_flat_beats_random_on_catch_24_within_70_epochs():
     assert max(scores[-2:]) > -0.6, scores
 
 
-# -- training schedules (baselines.training_schedule) -------------------------------------------
+# -- training schedules (baselines.common.training_schedule) -------------------------------------------
 
 
 def test_parallel_learning_on_the_cyclic_soc_model_warns():
-    from baselines.training_schedule import CyclicParallelWarning
+    from baselines.common.training_schedule import CyclicParallelWarning
 
     with pytest.warns(CyclicParallelWarning, match="cyclic"):
         SoCDQNCatch(size=13, seed=0)

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import soc_envs  # noqa: F401
-from baselines.evaluation import evaluate_flat, evaluate_parallel
-from baselines.learner import EvalResult, Learner, run_epochs
-from baselines.schedules import LinearSchedule
-from baselines.scripted import catch_scripted
+from baselines.common.evaluation import evaluate_flat, evaluate_parallel
+from baselines.common.exploration import LinearSchedule
+from baselines.common.learner import EvalResult, Learner, run_epochs
 from soc_envs import catch_v0, pac_boy_v0
+from soc_envs.policies import catch_scripted
 
 
 def test_linear_schedule():

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import soc_envs  # noqa: F401  (registers soc_envs/PacBoy-v0)
-from baselines.evaluation import evaluate_flat
-from baselines.linear_q import LinearQPacBoy
-from baselines.pac_boy_driver import epsilon_greedy
+from baselines.common.evaluation import evaluate_flat
+from baselines.linear.pac_boy import LinearQPacBoy
+from baselines.tabular.driver import epsilon_greedy
 from soc_envs.core import pac_boy, pac_boy_soc
 from soc_envs.core.rng import BatchUniforms, generators_from_seeds
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from baselines.bench.registry import build_learner
-from baselines.evaluation import evaluate_flat
-from baselines.learner import run_epochs
-from baselines.linear_q_catch import LinearQCatch
+from baselines.common.evaluation import evaluate_flat
+from baselines.common.learner import run_epochs
+from baselines.linear.catch import LinearQCatch
 from soc_envs.core import catch
 from soc_envs.envs.flat import CatchFlatEnv
 
@@ -109,8 +109,8 @@ def test_registered_for_the_benchmark_and_runs_as_a_script(tmp_path):
     # CleanRL-style smoke test: the real code path, a few hundred steps, in a subprocess
     code = (
         "import json, sys\n"
-        "from baselines.learner import run_epochs\n"
-        "from baselines.linear_q_catch import LinearQCatch\n"
+        "from baselines.common.learner import run_epochs\n"
+        "from baselines.linear.catch import LinearQCatch\n"
         "learner = LinearQCatch(size=24, seed=0)\n"
         "for r in run_epochs(learner, epochs=2, train_steps=200, eval_steps=100):\n"
         "    print(json.dumps({'env_steps': r.env_steps, 'score': r.score, 'episodes': r.episodes}))\n"

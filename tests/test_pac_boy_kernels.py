@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from bitwise import assert_same as _assert_same
 
-from baselines.pac_boy_driver import sequential_update
-from baselines.soc_tabular import SoCTabularPacBoy
+from baselines.tabular.driver import sequential_update
+from baselines.tabular.soc_pac_boy import SoCTabularPacBoy
 from soc_envs import kernels
 from soc_envs.aggregators import MajorityVote, MaxQ, RankVote, SumQ
 from soc_envs.core.rng import BatchUniforms
@@ -64,10 +64,10 @@ def test_backend_names_are_checked(make, monkeypatch):
 def test_importing_and_the_numpy_backend_do_not_import_numba():
     code = (
         "import sys, numpy as np\n"
-        "import soc_envs, soc_envs.vector, baselines.soc_tabular\n"
+        "import soc_envs, soc_envs.vector, baselines.tabular.soc_pac_boy\n"
         "env = soc_envs.vector.PacBoyVectorEnv(2, backend='numpy'); env.reset(seed=0)\n"
         "env.step(np.zeros((2, 77), dtype=np.int64))\n"
-        "learner = baselines.soc_tabular.SoCTabularPacBoy(0, backend='numpy')\n"
+        "learner = baselines.tabular.soc_pac_boy.SoCTabularPacBoy(0, backend='numpy')\n"
         "learner.train(5), learner.evaluate(5)\n"
         "assert 'numba' not in sys.modules, 'numba imported'\n"
     )
@@ -284,7 +284,7 @@ def test_soc_tabular_bad_steps_raise_before_training():
 # -- the kernels' copies of numpy's arithmetic --------------------------------------------------
 def test_segment_sum_is_numpy_reduceat():
     pytest.importorskip("numba")
-    from baselines.soc_tabular_kernels import segment_sum
+    from baselines.tabular.soc_pac_boy_kernels import segment_sum
 
     rng = np.random.default_rng(0)
     for trial in range(400):
@@ -296,7 +296,7 @@ def test_segment_sum_is_numpy_reduceat():
 
 def test_max_over_actions_is_numpy_maximum():
     pytest.importorskip("numba")
-    from baselines.soc_tabular_kernels import max_over_actions
+    from baselines.tabular.soc_pac_boy_kernels import max_over_actions
 
     rng = np.random.default_rng(1)
     for _ in range(2000):
@@ -308,7 +308,7 @@ def test_max_over_actions_is_numpy_maximum():
 @pytest.mark.parametrize("lr", [1.0, 0.1, 0.7])
 def test_sequential_update_kernel_is_the_closed_form(lr):
     pytest.importorskip("numba")
-    from baselines.soc_tabular_kernels import sequential_update as kernel_update
+    from baselines.tabular.soc_pac_boy_kernels import sequential_update as kernel_update
 
     rng = np.random.default_rng(int(lr * 10))
     for trial in range(300):

@@ -16,7 +16,7 @@ def test_import_without_torch():
     # torch made unimportable: the envs, the flat views and the demo policies still work
     code = (
         "import sys; sys.modules['torch'] = None\n"
-        "import soc_envs, gymnasium, baselines.scripted\n"
+        "import soc_envs, gymnasium, soc_envs.policies\n"
         "from soc_envs import catch_v0, pac_boy_v0\n"
         "env = pac_boy_v0.parallel_env(); env.reset(seed=0); env.step({a: 0 for a in env.agents})\n"
         "gymnasium.make('soc_envs/Catch-v0').reset(seed=0)\n"

@@ -15,14 +15,14 @@ pytest.importorskip("stable_baselines3")
 import torch  # noqa: E402
 from stable_baselines3 import DQN  # noqa: E402
 
-import baselines.sb3_dqn as sb3_dqn  # noqa: E402
+import baselines.sb3.dqn as sb3_dqn  # noqa: E402
 import soc_envs  # noqa: E402, F401
-from baselines.evaluation import evaluate_flat  # noqa: E402
-from baselines.learner import run_epochs  # noqa: E402
-from baselines.networks import PaperQNetwork  # noqa: E402
-from baselines.popart import PopArtDQN  # noqa: E402
-from baselines.sb3_dqn import VARIANTS, ClippedReward, SB3DQNLearner  # noqa: E402
-from baselines.sb3_extractors import paper_policy_kwargs  # noqa: E402
+from baselines.common.evaluation import evaluate_flat  # noqa: E402
+from baselines.common.learner import run_epochs  # noqa: E402
+from baselines.dqn.networks import PaperQNetwork  # noqa: E402
+from baselines.sb3.dqn import VARIANTS, ClippedReward, SB3DQNLearner  # noqa: E402
+from baselines.sb3.extractors import paper_policy_kwargs  # noqa: E402
+from baselines.sb3.popart import PopArtDQN  # noqa: E402
 
 torch.set_num_threads(1)
 
@@ -270,7 +270,7 @@ def test_smoke_run(tmp_path, variant, env):
         [
             sys.executable,
             "-m",
-            "baselines.sb3_dqn",
+            "baselines.sb3.dqn",
             "--variant",
             variant,
             "--env",

@@ -8,7 +8,7 @@ import pytest
 
 import soc_envs  # noqa: F401
 
-sb3_vec = pytest.importorskip("soc_envs.sb3_vec")
+sb3_vec = pytest.importorskip("soc_envs.integrations.sb3_vec")
 
 
 @pytest.mark.parametrize(

@@ -7,8 +7,8 @@ import warnings
 import numpy as np
 import pytest
 
-from baselines.small_tabular import FallingFruitQ, FruitCollectionQ, shortest_tour
-from baselines.training_schedule import CyclicParallelWarning, make_schedule
+from baselines.common.training_schedule import CyclicParallelWarning, make_schedule
+from baselines.tabular.small_examples import FallingFruitQ, FruitCollectionQ, shortest_tour
 from soc_envs import falling_fruit_v0, fruit_collection_v0
 from soc_envs.aggregators import ActionProduct
 from soc_envs.core import falling_fruit as ff

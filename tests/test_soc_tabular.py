@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.evaluation import evaluate_parallel
-from baselines.linear_q import LinearQPacBoy
-from baselines.pac_boy_driver import epsilon_greedy, sequential_update
-from baselines.soc_tabular import SoCTabularPacBoy
+from baselines.common.evaluation import evaluate_parallel
+from baselines.linear.pac_boy import LinearQPacBoy
+from baselines.tabular.driver import epsilon_greedy, sequential_update
+from baselines.tabular.soc_pac_boy import SoCTabularPacBoy
 from soc_envs import pac_boy_v0
 
 

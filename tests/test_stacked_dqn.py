@@ -10,11 +10,11 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from baselines.dqn import DQNConfig
-from baselines.dqn_catch import FlatDQNCatch
-from baselines.dqn_multiseed import FlatDQNCatchSeeds, seed_weights
-from baselines.networks import PaperQNetwork
-from baselines.stacked_q import FlatRMSprop, StackedQNetwork
+from baselines.dqn.agent import DQNConfig
+from baselines.dqn.catch import FlatDQNCatch
+from baselines.dqn.networks import PaperQNetwork
+from baselines.dqn.stacked.learner import FlatDQNCatchSeeds, seed_weights
+from baselines.dqn.stacked.network import FlatRMSprop, StackedQNetwork
 
 torch.set_num_threads(1)
 

@@ -5,19 +5,19 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from baselines.learner import Learner
+from baselines.common.learner import Learner
 
 LEARNERS: dict[str, str] = {
-    "soc_tabular": "baselines.soc_tabular:SoCTabularPacBoy",
-    "linear": "baselines.linear_q:LinearQPacBoy",
-    "linear_catch": "baselines.linear_q_catch:LinearQCatch",
-    "dqn_clipped": "baselines.sb3_dqn:SB3DQNLearner",
-    "dqn_scaled": "baselines.sb3_dqn:SB3DQNLearner",
-    "soc_dqn": "baselines.dqn_catch:SoCDQNCatch",
-    "flat_dqn": "baselines.dqn_catch:FlatDQNCatch",
-    "flat_dqn_seeds": "baselines.dqn_multiseed:FlatDQNCatchSeeds",
-    "fruit_q": "baselines.small_tabular:FruitCollectionQ",
-    "falling_fruit_q": "baselines.small_tabular:FallingFruitQ",
+    "soc_tabular": "baselines.tabular.soc_pac_boy:SoCTabularPacBoy",
+    "linear": "baselines.linear.pac_boy:LinearQPacBoy",
+    "linear_catch": "baselines.linear.catch:LinearQCatch",
+    "dqn_clipped": "baselines.sb3.dqn:SB3DQNLearner",
+    "dqn_scaled": "baselines.sb3.dqn:SB3DQNLearner",
+    "soc_dqn": "baselines.dqn.catch:SoCDQNCatch",
+    "flat_dqn": "baselines.dqn.catch:FlatDQNCatch",
+    "flat_dqn_seeds": "baselines.dqn.stacked.learner:FlatDQNCatchSeeds",
+    "fruit_q": "baselines.tabular.small_examples:FruitCollectionQ",
+    "falling_fruit_q": "baselines.tabular.small_examples:FallingFruitQ",
 }
 """Learner name -> ``module:Class``."""
 

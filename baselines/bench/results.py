@@ -17,7 +17,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from baselines.atomic import atomic_writer
+from baselines.common.atomic import atomic_writer
 
 BASE_COLUMNS = (
     "experiment",

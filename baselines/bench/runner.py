@@ -28,7 +28,7 @@ from baselines.bench import results
 from baselines.bench.experiments import EXPERIMENTS, Budget, Experiment, Method
 from baselines.bench.machine import git_commit, machine, versions
 from baselines.bench.registry import TORCH_LEARNERS, build_learner, learner_class
-from baselines.learner import run_epochs
+from baselines.common.learner import run_epochs
 
 BUDGETS = ("smoke", "quick", "paper")
 BACKENDS = ("local", "ray")

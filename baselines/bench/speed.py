@@ -207,8 +207,8 @@ def _vector_pac_boy(num_envs: int, backend: str = "auto") -> Callable[[bool], tu
 # -- learners -------------------------------------------------------------------------------------
 def _soc_tabular(num_envs: int, backend: str = "auto") -> Callable[[bool], tuple[Timed, Timed]]:
     def build(quick: bool) -> tuple[Timed, Timed]:
-        from baselines.pac_boy_driver import PacBoyEnvs
-        from baselines.soc_tabular import SoCTabularPacBoy
+        from baselines.tabular.driver import PacBoyEnvs
+        from baselines.tabular.soc_pac_boy import SoCTabularPacBoy
         from soc_envs.core.rng import BatchUniforms
 
         learner = SoCTabularPacBoy(seed=0, num_envs=num_envs, backend=backend)
@@ -231,7 +231,7 @@ def _soc_tabular(num_envs: int, backend: str = "auto") -> Callable[[bool], tuple
 
 
 def _dqn_config(quick: bool, train_freq: int) -> Any:
-    from baselines.dqn import DQNConfig
+    from baselines.dqn.agent import DQNConfig
 
     # epsilon 0.01 throughout, for ours and SB3: every measured step is the steady state
     starts = 64 if quick else 1000
@@ -259,11 +259,11 @@ def _ours_dqn(kind: str, config: Any, size: int, num_seeds: int = 1) -> Timed:
 
     torch.set_num_threads(1)
     if kind == "flat_dqn":
-        from baselines.dqn_catch import FlatDQNCatch
+        from baselines.dqn.catch import FlatDQNCatch
 
         learner: Any = FlatDQNCatch(size=size, seed=0, config=config)
     else:
-        from baselines.dqn_multiseed import FlatDQNCatchSeeds
+        from baselines.dqn.stacked.learner import FlatDQNCatchSeeds
 
         learner = FlatDQNCatchSeeds(size=size, seed=0, num_seeds=num_seeds, config=config)
     learner.train(config.learning_starts + 8)

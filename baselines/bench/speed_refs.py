@@ -221,7 +221,7 @@ def make_sb3_dqn(config: Any, size: int, seed: int, exploration_fraction: float 
     import torch
     from stable_baselines3 import DQN
 
-    from baselines.sb3_extractors import PaperConvExtractor
+    from baselines.sb3.extractors import PaperConvExtractor
     from soc_envs.envs.flat import CatchFlatEnv
 
     return DQN(

@@ -67,24 +67,25 @@ def resolve_backend(backend: str) -> str:
 
 
 def kernel_sources() -> list[Path]:
-    """Every file that defines kernels: this package's modules and ``baselines/*_kernels.py``."""
+    """Every file of this package (its kernels and the helpers they compile in); nothing outside ``soc_envs``."""
     here = Path(__file__).resolve().parent
-    return sorted(here.glob("*.py")) + sorted((here.parent.parent / "baselines").glob("*_kernels.py"))
+    return sorted(here.glob("*.py"))
 
 
-@functools.lru_cache(maxsize=1)
-def cache_dir() -> str:
+@functools.cache
+def cache_dir(extra_sources: tuple[str, ...] = ()) -> str:
     """The folder of the compiled kernels: one per version of the kernels' sources.
 
     numba's own cache checks only the source file of each function, but a kernel compiles
     in the helpers it calls from other files: edit one of those and the cached caller
     would still run the old code. So the folder is named after a hash of every kernel
-    source (this package's modules and ``baselines/*_kernels.py``): any edit gives a new,
-    empty one. It lies under ``NUMBA_CACHE_DIR`` when that is set, else under
+    source of this package, plus ``extra_sources`` (the files of a kernel module outside
+    it, e.g. a learner's, which compiles this package's helpers in): any edit gives a
+    new, empty one. It lies under ``NUMBA_CACHE_DIR`` when that is set, else under
     ``$XDG_CACHE_HOME/soc-envs/numba`` (default ``~/.cache``).
     """
     digest = hashlib.sha256()
-    for path in kernel_sources():
+    for path in kernel_sources() + [Path(p).resolve() for p in extra_sources]:
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "soc-envs", "numba"
@@ -92,17 +93,30 @@ def cache_dir() -> str:
     return os.path.join(base, digest.hexdigest()[:16])
 
 
-def jit(function):
-    """``numba.njit(cache=True)`` of ``function``, cached in :func:`cache_dir` (for the kernel modules)."""
-    import numba
-    from numba.core import config
+def jit_with(*extra_sources: str):
+    """A :func:`jit` whose cache folder also covers ``extra_sources`` (for kernel modules outside this package).
 
-    # numba picks a function's cache folder when it is decorated, from config.CACHE_DIR:
-    # set for our kernels only, then put back (other numba code keeps the user's setting)
-    previous, config.CACHE_DIR = config.CACHE_DIR, cache_dir()
-    try:
-        # no fastmath: the kernels must round exactly as numpy does; no parallel: numba's
-        # threads lose to one thread at these sizes on a 2-core machine (measured, notes)
-        return numba.njit(cache=True, nogil=True)(function)
-    finally:
-        config.CACHE_DIR = previous
+    A learner's kernel module calls ``jit = jit_with(__file__)``: its cache key is this
+    package's sources plus its own file, so ``soc_envs`` never reads a file of ``baselines``.
+    """
+    sources = tuple(str(Path(p).resolve()) for p in extra_sources)
+
+    def decorate(function):
+        import numba
+        from numba.core import config
+
+        # numba picks a function's cache folder when it is decorated, from config.CACHE_DIR:
+        # set for our kernels only, then put back (other numba code keeps the user's setting)
+        previous, config.CACHE_DIR = config.CACHE_DIR, cache_dir(sources)
+        try:
+            # no fastmath: the kernels must round exactly as numpy does; no parallel: numba's
+            # threads lose to one thread at these sizes on a 2-core machine (measured, notes)
+            return numba.njit(cache=True, nogil=True)(function)
+        finally:
+            config.CACHE_DIR = previous
+
+    return decorate
+
+
+jit = jit_with()
+"""``numba.njit(cache=True)`` of a function, cached in :func:`cache_dir` (for this package's kernel modules)."""

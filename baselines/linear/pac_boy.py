@@ -8,7 +8,7 @@ always computed from the active indices (``pac_boy_soc.active_features``), never
 dense 17,252-long product.
 
 Paper's settings (hyper-parameter table): lr 0.005, gamma 0.9, epsilon 1 -> 0 linearly
-over 150k training steps (:class:`baselines.schedules.LinearSchedule`), one update per
+over 150k training steps (:class:`baselines.common.exploration.LinearSchedule`), one update per
 step; evaluation is greedy (ties random).
 
 Update (semi-gradient Q-learning): delta = target - Q(s, a), then ``w[f, a] += lr *
@@ -19,7 +19,7 @@ B > 1 the B transitions of a batch step are one minibatch: every delta is comput
 from the weights before the step and the B updates are summed; B = 1 (the default) is
 the paper's online learner.
 
-Seeding, evaluation and save / load are :class:`baselines.soc_tabular.PacBoyCoreLearner`'s:
+Seeding, evaluation and save / load are :class:`baselines.tabular.soc_pac_boy.PacBoyCoreLearner`'s:
 same seed, same training and evaluation games as the SoC learner.
 """
 
@@ -29,8 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from baselines.pac_boy_driver import PacBoyCoreLearner, check_epsilon, check_gamma, check_lr, epsilon_greedy
-from baselines.schedules import LinearSchedule
+from baselines.common.checks import check_epsilon, check_gamma, check_lr
+from baselines.common.exploration import LinearSchedule
+from baselines.tabular.driver import PacBoyCoreLearner, epsilon_greedy
 from soc_envs.core import pac_boy_soc
 from soc_envs.core._validate import check_int
 from soc_envs.core.pac_boy import PacBoyState, PacBoyStep
@@ -42,7 +43,7 @@ class LinearQPacBoy(PacBoyCoreLearner):
 
     Args:
         seed, num_envs, max_steps, fruit_probability, eval_seed_base: see
-            :class:`baselines.soc_tabular.PacBoyCoreLearner`.
+            :class:`baselines.tabular.soc_pac_boy.PacBoyCoreLearner`.
         lr: learning rate, in (0, 1] (paper: 0.005).
         gamma: discount, in [0, 1] (paper: 0.9).
         epsilon_initial, epsilon_final: exploration at the start and after the anneal,

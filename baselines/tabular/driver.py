@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from baselines.atomic import atomic_writer
-from baselines.learner import EvalResult, Learner
+from baselines.common.atomic import atomic_writer
+from baselines.common.learner import EvalResult, Learner
 from soc_envs.aggregators import argmax_one, argmax_random_ties, explore_one
 from soc_envs.core import pac_boy
-from soc_envs.core._validate import check_float, check_int
+from soc_envs.core._validate import check_int
 from soc_envs.core.pac_boy import PacBoyConfig, PacBoyState, PacBoyStep
 from soc_envs.core.rng import BatchUniforms, generators_from_seeds
 
@@ -351,21 +351,3 @@ class PacBoyCoreLearner(Learner):
         self._train = runtime["train"]
         self._explore = runtime["explore"]
         self._act_uniforms = runtime["act"]
-
-
-def check_lr(name: str, value: object) -> float:
-    """A learning rate in (0, 1]; TypeError / ValueError otherwise."""
-    return check_float(name, value, minimum=0.0, maximum=1.0, open_minimum=True)
-
-
-def check_gamma(value: object) -> float:
-    """A discount in [0, 1]."""
-    return check_float("gamma", value, minimum=0.0, maximum=1.0)
-
-
-def check_epsilon(name: str, value: object) -> float:
-    """An exploration rate in [0, 1]."""
-    return check_float(name, value, minimum=0.0, maximum=1.0)
-
-
-# -- the SoC learner -----------------------------------------------------------------------

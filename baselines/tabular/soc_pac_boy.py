@@ -37,11 +37,11 @@ are independent children (see :func:`seed_streams`). Evaluation phase k plays on
 fresh core env seeded ``eval_seed_base + k`` exactly as ``pac_boy_v0.parallel_env()``
 seeds itself in ``reset(seed=eval_seed_base + k)`` (its aggregator's tie stream
 included); ``eval_seed_base`` defaults to ``1_000_000 * (seed + 1)``, shared with
-:mod:`baselines.linear_q`, so both learners are evaluated on the same games.
+:mod:`baselines.linear.pac_boy`, so both learners are evaluated on the same games.
 
-The training loop, evaluation and save / load are :class:`baselines.pac_boy_driver.PacBoyCoreLearner`'s;
+The training loop, evaluation and save / load are :class:`baselines.tabular.driver.PacBoyCoreLearner`'s;
 with the numba backend (the default when numba is installed) training and evaluation run
-as the compiled loops of :mod:`baselines.soc_tabular_kernels` instead, with the same
+as the compiled loops of :mod:`baselines.tabular.soc_pac_boy_kernels` instead, with the same
 results bit for bit (tables, games, random streams).
 """
 
@@ -53,14 +53,12 @@ from typing import Any
 
 import numpy as np
 
-from baselines.pac_boy_driver import (
+from baselines.common.checks import check_epsilon, check_gamma, check_lr
+from baselines.tabular.driver import (
     PRETRAIN_CHOICES,
     PacBoyCoreLearner,
     PacBoyEnvs,
     atomic_write,
-    check_epsilon,
-    check_gamma,
-    check_lr,
     sequential_update,
 )
 from soc_envs.core import pac_boy_maze as maze
@@ -83,7 +81,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         share_ghost_table: both ghost agents use and update one table (paper: yes).
         backend: ``"auto"`` (default: numba when installed, see
             :func:`soc_envs.kernels.resolve_backend`), ``"numpy"`` or ``"numba"``: how
-            :meth:`train` and :meth:`evaluate` run. The numba kernels (:mod:`baselines.soc_tabular_kernels`)
+            :meth:`train` and :meth:`evaluate` run. The numba kernels (:mod:`baselines.tabular.soc_pac_boy_kernels`)
             give the same tables, games and random streams bit for bit, so the backend is a
             runtime choice: it is not saved, and :meth:`load` takes it as an argument. The
             resolved name is ``self.backend``.
@@ -142,8 +140,8 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
             super().train(steps)
 
     def _train_kernel(self, batch_steps: int) -> bool:
-        """Run ``batch_steps`` batch steps in :func:`baselines.soc_tabular_kernels.train_kernel`; False if it cannot."""
-        from baselines import soc_tabular_kernels
+        """Run ``batch_steps`` batch steps in the compiled ``train_kernel``; False if it cannot."""
+        from baselines.tabular import soc_pac_boy_kernels
         from soc_envs.kernels import pac_boy as kernels
         from soc_envs.kernels.streams import stream
 
@@ -162,7 +160,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         heads = self._heads
         if heads is None or heads[0].size != self.fruit_q.size or heads[1].size != self.ghost_q.size:
             heads = self._heads = tuple(np.full(q.size, -1, dtype=np.int64) for q in (self.fruit_q, self.ghost_q))
-        soc_tabular_kernels.train_kernel(batch_steps, state_arrays, *game, *explore, tables, settings, *powers, heads)
+        soc_pac_boy_kernels.train_kernel(batch_steps, state_arrays, *game, *explore, tables, settings, *powers, heads)
         self._train.state, self._memo = state, None
         self.env_steps += batch_steps * b
         return True
@@ -171,7 +169,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         """The evaluation loop; with the numba backend one compiled call (the same episodes, bit for bit)."""
         if self.backend != "numba":
             return super()._play_greedy(envs, ties, steps)
-        from baselines import soc_tabular_kernels
+        from baselines.tabular import soc_pac_boy_kernels
         from soc_envs.kernels import pac_boy as kernels
         from soc_envs.kernels.streams import stream
 
@@ -185,7 +183,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         arrays = (state.pacboy, state.ghosts, state.fruits, state.t)
         tables = (self.fruit_q, self.ghost_q, self.ghost_table_of)
         settings = (float(self.config.fruit_probability), int(self.config.max_steps), rewards)
-        scores, stats = soc_tabular_kernels.evaluate_kernel(steps, arrays, *game, *tie_stream, tables, settings)
+        scores, stats = soc_pac_boy_kernels.evaluate_kernel(steps, arrays, *game, *tie_stream, tables, settings)
         return [(score, *row) for score, row in zip(scores.tolist(), stats.tolist(), strict=True)]
 
     def _plain_for_kernel(self, acting_only: bool = False) -> bool:
@@ -278,7 +276,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
     def _active_fruits(self, state: PacBoyState) -> tuple[np.ndarray, np.ndarray]:
         # Training asks for the active fruit agents of each state twice (acting, then
         # learning); the core never mutates a state it returned, so remembering the
-        # last one by identity is safe there (as in baselines.linear_q).
+        # last one by identity is safe there (as in baselines.linear.pac_boy).
         if self._memo is None or self._memo[0] is not state:
             self._memo = (state, *_nonzero(state.fruits))
         return self._memo[1], self._memo[2]

@@ -1,18 +1,18 @@
 """DQN learners on Catch: the paper's SoC model and the flat DQN baseline, on one code path.
 
-Both learners are :class:`baselines.learner.Learner` s built on the same
-:class:`baselines.dqn.DQNAgent` (network, replay, RMSprop, update); they differ only in
+Both learners are :class:`baselines.common.learner.Learner` s built on the same
+:class:`baselines.dqn.agent.DQNAgent` (network, replay, RMSprop, update); they differ only in
 which observations, rewards and discounts they hand it.
 
 - :class:`SoCDQNCatch` (``soc_dqn``) drives ``catch_v0.parallel_env`` and trains two DQN
   agents in parallel, each on exactly the env's local observation and reward:
 
-  - ``high_0`` (:class:`~baselines.networks.PaperQNetwork` on the screen; actions are the
+  - ``high_0`` (:class:`~baselines.dqn.networks.PaperQNetwork` on the screen; actions are the
     messages) is an SMDP agent: it acts only at its decision steps (every ``asi`` steps)
     and stores one transition per decision interval, with the env's ``interval_reward``
     (the interval's ``high_gamma``-discounted reward) and the bootstrap discount
     ``high_gamma**interval_length`` (0 when the episode terminated).
-  - ``low_0`` (:class:`~baselines.networks.LowAgentNetwork` on the box and the one-hot
+  - ``low_0`` (:class:`~baselines.dqn.networks.LowAgentNetwork` on the box and the one-hot
     message) stores one transition per step with its local reward (flat reward plus
     ``comm_reward``) and discount ``low_gamma`` (0.65).
 
@@ -20,7 +20,7 @@ which observations, rewards and discounts they hand it.
   epsilon schedule, counted in its own transitions (the high agent's clock is its decisions).
   The discounts are the env's ``metadata["discounts"]``.
 - :class:`FlatDQNCatch` (``flat_dqn``) drives the flat Gymnasium view (the screen, the flat
-  reward) with one agent on :class:`~baselines.networks.PaperQNetwork` and ``config.gamma``.
+  reward) with one agent on :class:`~baselines.dqn.networks.PaperQNetwork` and ``config.gamma``.
 
 **Evaluation** plays ``steps`` steps with epsilon 0.05 (:data:`EVAL_EPSILON`: the paper's
 table gives no evaluation epsilon; 0.05 is our choice, DQN's) on an evaluation env of its
@@ -60,12 +60,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from baselines.atomic import atomic_writer
-from baselines.dqn import DQNAgent, DQNConfig, Transition
-from baselines.evaluation import evaluate_flat
-from baselines.learner import EvalResult, Learner
-from baselines.networks import LowAgentNetwork, PaperQNetwork
-from baselines.training_schedule import PARALLEL, make_schedule
+from baselines.common.atomic import atomic_writer
+from baselines.common.evaluation import evaluate_flat
+from baselines.common.learner import EvalResult, Learner
+from baselines.common.training_schedule import PARALLEL, make_schedule
+from baselines.dqn.agent import DQNAgent, DQNConfig, Transition
+from baselines.dqn.networks import LowAgentNetwork, PaperQNetwork
 from soc_envs import catch_v0
 from soc_envs.core.catch import SILENT
 from soc_envs.envs.flat import CatchFlatEnv
@@ -73,7 +73,7 @@ from soc_envs.envs.flat import CatchFlatEnv
 EVAL_EPSILON = 0.05
 """Exploration of the evaluation policy (not in the paper's table; DQN's 0.05)."""
 HIGH, LOW = "high_0", "low_0"
-_FORMAT = "baselines.dqn_catch/1"
+_FORMAT = "baselines.dqn.catch/1"
 # SeedSequence([seed, agent, stream]): agent 0 is the learner itself (env, evaluation)
 _ENV, _EVAL, _EXPLORE, _REPLAY, _INIT, _ACT = range(6)
 
@@ -204,10 +204,10 @@ class SoCDQNCatch(_CatchDQNLearner):
             since the SoC model is a cyclic dependency graph with no convergence guarantee,
             though the paper finds it works in practice) or ``"coordinate_descent"`` (one
             agent learns, high first, while the other only acts, for ``phase_steps`` env
-            steps, then the other; :mod:`baselines.training_schedule`). A frozen agent
+            steps, then the other; :mod:`baselines.common.training_schedule`). A frozen agent
             stores no transitions, so its replay memory, clock and epsilon stand still.
         phase_steps, rounds: of coordinate descent (see
-            :func:`baselines.training_schedule.make_schedule`).
+            :func:`baselines.common.training_schedule.make_schedule`).
     """
 
     name = "soc_dqn"
@@ -325,7 +325,7 @@ class SoCDQNCatch(_CatchDQNLearner):
     def evaluate(self, steps: int) -> EvalResult:
         """Play ``steps`` steps with epsilon 0.05 on the evaluation env (see the module docs).
 
-        The protocol of :func:`baselines.evaluation.evaluate_parallel` (only completed
+        The protocol of :func:`baselines.common.evaluation.evaluate_parallel` (only completed
         episodes count), plus ``extra["comm_prob"]``; the high agent is asked only at its
         decision steps.
         """

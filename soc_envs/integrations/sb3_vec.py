@@ -8,7 +8,7 @@ SB3 expects: a finished game's last observation is in its info's
 observation is already the first of the next episode.
 
     from stable_baselines3 import DQN
-    from soc_envs.sb3_vec import CatchFlatVecEnv
+    from soc_envs.integrations.sb3_vec import CatchFlatVecEnv
     venv = CatchFlatVecEnv(num_envs=8, size=24)
     venv.seed(0)
     DQN("CnnPolicy", venv, policy_kwargs={"normalize_images": False}).learn(1000)

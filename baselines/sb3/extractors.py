@@ -2,7 +2,7 @@
 
 With ``net_arch=[]`` SB3's ``QNetwork`` adds exactly one linear layer (256 -> |A|) after
 the extractor, so the SB3 Q-network is the paper's (conv 16, conv 32, dense 256, linear
-|A|; :class:`baselines.networks.PaperQNetwork`) for every Catch size and Pac-Boy::
+|A|; :class:`baselines.dqn.networks.PaperQNetwork`) for every Catch size and Pac-Boy::
 
     from stable_baselines3 import DQN
 
@@ -11,7 +11,7 @@ the extractor, so the SB3 Q-network is the paper's (conv 16, conv 32, dense 256,
 
 ``normalize_images=False`` because the observations are binary ``uint8`` in 0..1: SB3
 would otherwise divide them by 255. The filters follow the observation's size
-(:func:`baselines.networks.conv_spec_for`).
+(:func:`baselines.dqn.networks.conv_spec_for`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from baselines.networks import PaperConvTrunk
+from baselines.dqn.networks import PaperConvTrunk
 
 #: ``policy_kwargs`` that make SB3's DQN ``CnnPolicy`` the paper's network.
 PAPER_POLICY_KWARGS: dict = {"normalize_images": False, "net_arch": []}

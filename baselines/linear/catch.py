@@ -1,6 +1,6 @@
 """A linear Q-learning baseline for Catch, on the SoC agents' observations concatenated.
 
-The paper's linear baseline is for Pac-Boy only (:mod:`baselines.linear_q`), where the
+The paper's linear baseline is for Pac-Boy only (:mod:`baselines.linear.pac_boy`), where the
 features are the local states of all SoC agents, concatenated. This is its Catch
 counterpart, built the same way **(decided)**: the high agent's N x N screen pixels, then
 the low agent's ``bbox`` x ``bbox`` box (the bottom rows centred on the paddle,
@@ -38,15 +38,15 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.atomic import atomic_writer
-from baselines.evaluation import evaluate_flat
-from baselines.learner import EvalResult, Learner
-from baselines.pac_boy_driver import check_epsilon, check_gamma, check_lr
-from baselines.schedules import LinearSchedule
+from baselines.common.atomic import atomic_writer
+from baselines.common.checks import check_epsilon, check_gamma, check_lr
+from baselines.common.evaluation import evaluate_flat
+from baselines.common.exploration import LinearSchedule
+from baselines.common.learner import EvalResult, Learner
 from soc_envs.core._validate import check_int
 from soc_envs.envs.flat import CatchFlatEnv
 
-_FORMAT = "baselines.linear_q_catch/1"
+_FORMAT = "baselines.linear.catch/1"
 _STREAMS = ("env", "explore", "eval", "act")
 
 

@@ -1,10 +1,10 @@
 """DQN on S seeds at once: S online / target networks, optimizers and replay buffers as stacked arrays.
 
-:class:`StackedDQNAgent` is :class:`baselines.dqn.DQNAgent` with a leading seed axis S:
-seed s has its own :class:`~baselines.networks.PaperQNetwork`, target network, RMSprop
+:class:`StackedDQNAgent` is :class:`baselines.dqn.agent.DQNAgent` with a leading seed axis S:
+seed s has its own :class:`~baselines.dqn.networks.PaperQNetwork`, target network, RMSprop
 state, replay buffer and replay generator, and every seed observes one transition per
 call (the seeds run in lockstep, so their clocks, schedules and buffer positions agree).
-The S networks are one :class:`~baselines.stacked_q.StackedQNetwork`: one batched matmul
+The S networks are one :class:`~baselines.dqn.stacked.network.StackedQNetwork`: one batched matmul
 per layer serves every seed, and the update runs without autograd.
 
 Seed s of a stack follows exactly the rules of ``DQNAgent`` (the same schedule of target
@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from baselines.dqn import DQNConfig
-from baselines.networks import PaperQNetwork
-from baselines.stacked_q import FlatRMSprop, StackedQNetwork
+from baselines.dqn.agent import DQNConfig
+from baselines.dqn.networks import PaperQNetwork
+from baselines.dqn.stacked.network import FlatRMSprop, StackedQNetwork
 
 _ARRAYS = ("obs", "next_obs", "actions", "rewards", "discounts")
 

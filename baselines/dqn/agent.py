@@ -1,6 +1,6 @@
 """Our own DQN (Mnih et al. 2015), in the paper's Catch settings: config, replay buffer, agent.
 
-The building blocks the Catch learners of :mod:`baselines.dqn_catch` share:
+The building blocks the Catch learners of :mod:`baselines.dqn.catch` share:
 
 - :class:`DQNConfig`: the hyper-parameters (defaults: the paper's Catch column).
 - :class:`ReplayBuffer`: numpy arrays of transitions, sampled uniformly with replacement
@@ -30,7 +30,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from baselines.schedules import LinearSchedule
+from baselines.common.exploration import LinearSchedule
 
 
 @dataclass(frozen=True)

@@ -1,13 +1,13 @@
 """The paper's flat DQN baselines over Stable-Baselines3: DQN-clipped and DQN-scaled.
 
-:class:`SB3DQNLearner` implements :class:`baselines.learner.Learner` on the flat
+:class:`SB3DQNLearner` implements :class:`baselines.common.learner.Learner` on the flat
 Gymnasium views (``soc_envs/Catch-v0``, ``soc_envs/PacBoy-v0``) with the paper's network
-(:mod:`baselines.sb3_extractors`):
+(:mod:`baselines.sb3.extractors`):
 
 - ``variant="dqn_clipped"``: SB3's DQN; the *training* env's rewards are clipped to
   [-1, 1] by :class:`ClippedReward` (DQN's Atari recipe). The evaluation env is not
   wrapped, so :meth:`~SB3DQNLearner.evaluate` reports the true flat score.
-- ``variant="dqn_scaled"``: :class:`baselines.popart.PopArtDQN`, no clipping.
+- ``variant="dqn_scaled"``: :class:`baselines.sb3.popart.PopArtDQN`, no clipping.
 
 Hyper-parameters (:class:`SB3DQNConfig`, defaults :func:`paper_config` per env) are the
 paper's table; where it is silent, the choices are ours and marked **decided** there.
@@ -56,12 +56,12 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import soc_envs  # noqa: F401  (registers the flat views)
-from baselines.atomic import atomic_writer
-from baselines.evaluation import evaluate_flat
-from baselines.learner import EvalResult, Learner
-from baselines.popart import PopArtDQN
-from baselines.sb3_extractors import paper_policy_kwargs
-from baselines.schedules import LinearSchedule
+from baselines.common.atomic import atomic_writer
+from baselines.common.evaluation import evaluate_flat
+from baselines.common.exploration import LinearSchedule
+from baselines.common.learner import EvalResult, Learner
+from baselines.sb3.extractors import paper_policy_kwargs
+from baselines.sb3.popart import PopArtDQN
 
 VARIANTS = ("dqn_clipped", "dqn_scaled")
 ENVS = ("catch", "pac_boy")
@@ -107,7 +107,7 @@ class SB3DQNConfig:
     popart_beta: float = 0.00025
     """DQN-scaled only: step size of the Pop-Art moment EMAs (paper: 0.00025)."""
     popart_sigma_min: float = 1e-4
-    """DQN-scaled only: lower bound on the Pop-Art scale (see :mod:`baselines.popart`)."""
+    """DQN-scaled only: lower bound on the Pop-Art scale (see :mod:`baselines.sb3.popart`)."""
 
     def __post_init__(self) -> None:
         for name in ("buffer_size", "batch_size", "train_freq", "target_update"):
@@ -453,11 +453,11 @@ class SB3DQNLearner(Learner):
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Train one learner for a few epochs, printing one JSON line per epoch (``python -m baselines.sb3_dqn``)."""
+    """Train one learner for a few epochs, printing one JSON line per epoch (``python -m baselines.sb3.dqn``)."""
     import argparse
     import json
 
-    from baselines.learner import run_epochs
+    from baselines.common.learner import run_epochs
 
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("--variant", choices=VARIANTS, default="dqn_clipped")
@@ -480,7 +480,7 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    # run the importable module's main, so that checkpoints name baselines.sb3_dqn's classes, not __main__'s
-    from baselines.sb3_dqn import main as _main
+    # run the importable module's main, so that checkpoints name baselines.sb3.dqn's classes, not __main__'s
+    from baselines.sb3.dqn import main as _main
 
     _main()

@@ -1,4 +1,4 @@
-"""Numba kernels of :class:`baselines.soc_tabular.SoCTabularPacBoy`: ``train`` and ``evaluate`` as compiled loops.
+"""Numba kernels of :class:`~baselines.tabular.soc_pac_boy.SoCTabularPacBoy`: its train and evaluate loops, compiled.
 
 Each batch step redoes, env by env, what the numpy learner does with whole arrays, with
 the same float operations in the same order (so the Q tables come out bit for bit equal,
@@ -9,7 +9,7 @@ tested):
    exploration stream);
 2. the game step and the auto-reset of the games that ended (the training stream);
 3. the fruit, then the ghost Q-learning updates of the batch, targets from the tables as
-   they were before the update, applied as :func:`baselines.pac_boy_driver.sequential_update`
+   they were before the update, applied as :func:`baselines.tabular.driver.sequential_update`
    applies them (:func:`sequential_update` here: its closed form, its lr = 1 shortcut, and
    numpy's pairwise summation inside ``np.add.reduceat``).
 
@@ -29,9 +29,11 @@ import math
 import numpy as np
 
 from soc_envs.core import pac_boy_maze as maze
-from soc_envs.kernels import jit
+from soc_envs.kernels import jit_with
 from soc_envs.kernels.pac_boy import any_fruit, decide_all, flat_reward, reset_game, step_game
 from soc_envs.kernels.streams import refill, start_of
+
+jit = jit_with(__file__)  # the cache key covers this file and soc_envs's kernels (compiled in)
 
 _FRUITS = maze.NUM_FRUITS
 _GHOSTS = maze.NUM_GHOSTS
@@ -140,7 +142,7 @@ def _safe_shortcut(table, index, target, count):
 
 @jit
 def sequential_update(table, index, target, count, lr, distinct, powers, head, link, weights):
-    """:func:`baselines.pac_boy_driver.sequential_update` of ``index[:count]``, ``target[:count]``.
+    """:func:`baselines.tabular.driver.sequential_update` of ``index[:count]``, ``target[:count]``.
 
     Args:
         table: float64[N], a flat view of the table, updated in place.

@@ -1,16 +1,16 @@
 """Flat DQN on Catch for several seeds trained at once, in one process (``flat_dqn_seeds``).
 
-:class:`FlatDQNCatchSeeds` runs S copies of :class:`baselines.dqn_catch.FlatDQNCatch`
+:class:`FlatDQNCatchSeeds` runs S copies of :class:`baselines.dqn.catch.FlatDQNCatch`
 side by side: seed ``seed + i`` has its own flat Catch env, exploration stream, replay
 buffer and network, derived from its seed exactly as ``FlatDQNCatch(seed=seed + i)``
 derives them (same env reset seed, same initial weights, same replay and exploration
 generators, same evaluation seeds). The S networks are one
-:class:`~baselines.dqn_stacked.StackedDQNAgent`, so acting and every update are one batched
+:class:`~baselines.dqn.stacked.agent.StackedDQNAgent`, so acting and every update are one batched
 pass for all seeds: that is where running seeds together saves time.
 
 Seed i of a run of S seeds is bit for bit seed i of a run of one seed (tested). Against
 ``FlatDQNCatch`` itself it agrees to float32 rounding (other conv kernels, see
-:mod:`baselines.stacked_q`), so the two are not interchangeable bit for bit.
+:mod:`baselines.dqn.stacked.network`), so the two are not interchangeable bit for bit.
 
 Learner interface: ``train(steps)`` runs ``steps`` env steps *per seed* (``env_steps``
 counts per seed too); ``act`` returns ``int64[S]`` (one action per seed);
@@ -29,9 +29,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from baselines.atomic import atomic_writer
-from baselines.dqn import DQNConfig
-from baselines.dqn_catch import (  # FlatDQNCatch's stream ids
+from baselines.common.atomic import atomic_writer
+from baselines.common.evaluation import evaluate_flat
+from baselines.common.learner import EvalResult, Learner
+from baselines.dqn.agent import DQNConfig
+from baselines.dqn.catch import (  # FlatDQNCatch's stream ids
     _ACT,
     _ENV,
     _EVAL,
@@ -43,14 +45,12 @@ from baselines.dqn_catch import (  # FlatDQNCatch's stream ids
     _int_seed,
     _seeded,
 )
-from baselines.dqn_stacked import StackedDQNAgent
-from baselines.evaluation import evaluate_flat
-from baselines.learner import EvalResult, Learner
-from baselines.networks import PaperQNetwork
+from baselines.dqn.networks import PaperQNetwork
+from baselines.dqn.stacked.agent import StackedDQNAgent
 from soc_envs.core._validate import check_int
 from soc_envs.envs.flat import CatchFlatEnv
 
-_FORMAT = "baselines.dqn_multiseed/1"
+_FORMAT = "baselines.dqn.stacked.learner/1"
 
 
 class FlatDQNCatchSeeds(Learner):
@@ -63,7 +63,7 @@ class FlatDQNCatchSeeds(Learner):
         config: DQN hyper-parameters, shared by every seed.
         device: overrides ``config.device``.
         seed_chunk: seeds per batched pass of the update (see
-            :class:`~baselines.dqn_stacked.StackedDQNAgent`; None: its default). The
+            :class:`~baselines.dqn.stacked.agent.StackedDQNAgent`; None: its default). The
             results are the same bits whatever it is.
     """
 

@@ -1,6 +1,6 @@
 """S copies of the paper's Q-network in one flat buffer, with a hand-written forward and backward.
 
-Why: on a small CPU a batch-32 DQN update of :class:`~baselines.networks.PaperQNetwork`
+Why: on a small CPU a batch-32 DQN update of :class:`~baselines.dqn.networks.PaperQNetwork`
 pays for oneDNN's convolution backward on tiny shapes, the autograd graph and eight
 per-parameter optimizer kernels (the square root of denormal square averages among
 them). Here every conv is an im2col copy (one strided view, copied) and a batched
@@ -16,7 +16,7 @@ What it cannot remove is the arithmetic: about 46M multiply-adds per batch-32 up
 the Catch 24 net (forward of online and target, backward without the input gradient),
 which grows linearly with S (``docs/speed.md``).
 
-The networks stay ordinary :class:`~baselines.networks.PaperQNetwork` modules: their
+The networks stay ordinary :class:`~baselines.dqn.networks.PaperQNetwork` modules: their
 parameters are *views* of row s of the flat buffer (:meth:`StackedQNetwork.bind`), so
 ``module.state_dict()`` and ``module(obs)`` see exactly the weights being trained.
 
@@ -47,7 +47,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from baselines.networks import PaperQNetwork
+from baselines.dqn.networks import PaperQNetwork
 
 ALIGN = 64
 """Each seed's row of the flat buffer is padded to a multiple of this many floats (see the module docs)."""

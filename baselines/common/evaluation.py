@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from baselines.learner import EvalResult
+from baselines.common.learner import EvalResult
 
 
 def _summary(scores: list[float], lengths: list[int], fruits: list[int] | None) -> EvalResult:

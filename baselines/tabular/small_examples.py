@@ -21,17 +21,17 @@ greedy evaluation on fresh seeded games, exact save / load, a :class:`TrainingSc
   ``flat``: Q[fruit x, fruit y, body x, offset, 9]; ``acyclic`` / ``cyclic``: a body agent
   and an arm agent with the env's local states and rewards, each epsilon-greedy on its
   own table, the flat action their product. ``schedule`` chooses parallel learning or
-  grouped coordinate descent (:mod:`baselines.training_schedule`); parallel on the cyclic
+  grouped coordinate descent (:mod:`baselines.common.training_schedule`); parallel on the cyclic
   graph warns.
 
 Updates are the usual one-step Q-learning, ``Q += lr (target - Q)``, target ``r`` at a
 terminal transition of the agent's own MDP, ``r + gamma max Q(s')`` otherwise
 (truncation bootstraps: the time limit is not part of any local state). With B > 1 the
 B transitions of a batch step are applied one after the other in env order, from
-targets fixed beforehand (:func:`baselines.pac_boy_driver.sequential_update`); the flat
+targets fixed beforehand (:func:`baselines.tabular.driver.sequential_update`); the flat
 linear learner sums the B semi-gradient steps. B = 1 is the online learner.
 
-Seeding: everything flows from ``seed`` (:func:`baselines.pac_boy_driver.seed_streams`):
+Seeding: everything flows from ``seed`` (:func:`baselines.tabular.driver.seed_streams`):
 training games, exploration, ``act``. Evaluation phase k plays one fresh game seeded
 ``eval_seed_base + k`` (default ``1_000_000 * (seed + 1)``), with ties broken from a
 child stream of that game's generator, as the envs' aggregators do.
@@ -48,19 +48,17 @@ from typing import Any
 
 import numpy as np
 
-from baselines.learner import EvalResult, Learner
-from baselines.pac_boy_driver import (
+from baselines.common.checks import check_epsilon, check_gamma, check_lr
+from baselines.common.exploration import LinearSchedule
+from baselines.common.learner import EvalResult, Learner
+from baselines.common.training_schedule import PARALLEL, TrainingSchedule, make_schedule
+from baselines.tabular.driver import (
     EVAL_SEED_STRIDE,
     atomic_write,
-    check_epsilon,
-    check_gamma,
-    check_lr,
     epsilon_greedy,
     seed_streams,
     sequential_update,
 )
-from baselines.schedules import LinearSchedule
-from baselines.training_schedule import PARALLEL, TrainingSchedule, make_schedule
 from soc_envs.core import falling_fruit as ff
 from soc_envs.core import fruit_collection as fc
 from soc_envs.core._validate import check_choice, check_float, check_int
@@ -242,7 +240,7 @@ class SmallCoreLearner(Learner):
             raise ValueError(f"{path} holds a {payload.get('learner')!r} learner, not {cls.name!r}")
         import warnings
 
-        from baselines.training_schedule import CyclicParallelWarning
+        from baselines.common.training_schedule import CyclicParallelWarning
 
         with warnings.catch_warnings():  # the warning was given when the run was built
             warnings.simplefilter("ignore", CyclicParallelWarning)

@@ -1,0 +1,1 @@
+"""What every learner shares: the contract, the epoch protocol, evaluation, seeding, checkpoints, schedules, checks."""
