@@ -39,6 +39,39 @@ class BatchUniforms:
             self._buffer[i] = g.random(self.block)
         self._position = np.zeros(len(self.generators), dtype=np.int64)
 
+    def state_dict(self) -> dict:
+        """What decides every later draw: each generator's state, the buffered blocks and the read positions.
+
+        Plain data (dicts of ints, float64[B, block] and int64[B] copies), for checkpoints;
+        :meth:`load_state_dict` puts it back.
+        """
+        return {
+            "block": self.block,
+            "generators": [g.bit_generator.state for g in self.generators],
+            "buffer": self._buffer.copy(),
+            "position": self._position.copy(),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what :meth:`state_dict` returned, in place.
+
+        The generator objects stay the same objects (their states are set), so whatever
+        else holds them (an env's ``np_random``) follows. Raises ``ValueError`` (before
+        changing anything) if ``state`` is not of a batch of this size and block.
+        """
+        buffer = np.asarray(state["buffer"], dtype=np.float64)
+        position = np.asarray(state["position"], dtype=np.int64)
+        generators = list(state["generators"])
+        expected = (len(self.generators), self.block)
+        if int(state["block"]) != self.block or buffer.shape != expected or position.shape != expected[:1]:
+            raise ValueError(f"the state is of a batch of shape {buffer.shape}, this one is {expected}")
+        if len(generators) != len(self.generators) or ((position < 0) | (position > self.block)).any():
+            raise ValueError("the state's generators or read positions do not fit this batch")
+        for generator, generator_state in zip(self.generators, generators, strict=True):
+            generator.bit_generator.state = generator_state
+        self._buffer[...] = buffer
+        self._position[...] = position
+
     @property
     def batch_size(self) -> int:
         """B, the number of envs (and generators)."""
