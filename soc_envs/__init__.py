@@ -7,8 +7,11 @@ aggregators that turn the agents' outputs into the flat action
 (:mod:`soc_envs.aggregators`). The paper's small examples, fruit collection and falling
 fruit (:mod:`soc_envs.fruit_collection_v0`, :mod:`soc_envs.falling_fruit_v0`), and the
 dependency graph of every decomposition (:mod:`soc_envs.dependency`) come with them.
-The game logic lives once, batched, in :mod:`soc_envs.core` (numpy only). Importing the
-package registers every env; it never imports torch.
+The game logic lives once, batched, in :mod:`soc_envs.core` (numpy only); vector envs
+that step B games in one call are in :mod:`soc_envs.vector`, random and scripted
+policies in :mod:`soc_envs.policies`, adapters for SB3, RLlib and TorchRL in
+:mod:`soc_envs.integrations` (imported only on demand). Importing the package registers
+every env; it never imports torch, numba or the learners of ``baselines``.
 """
 
 from __future__ import annotations

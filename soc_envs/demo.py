@@ -1,7 +1,9 @@
-"""The main job until the benchmark exists: play a few episodes of each env, print the scores.
+"""Play a few episodes of each env with random and scripted policies, print the scores.
 
-Run ``python -m soc_envs.demo`` (or ``soc-envs-demo``). Every policy is seeded, so the
-printed table is the same on every run with the same arguments.
+Run ``python -m soc_envs.demo`` (or ``soc-envs-demo``): a check, in seconds and without
+any learner installed, that the envs work and what untrained play scores. The learners
+and the paper's experiments are ``soc-bench`` (:mod:`baselines.bench`). Every policy is
+seeded, so the printed table is the same on every run with the same arguments.
 """
 
 from __future__ import annotations

@@ -1,7 +1,10 @@
 """Random and hand-written policies for the PettingZoo envs (no learning).
 
-Each policy maps ``(env, observations)`` to the actions dict of ``env.step``; its
-randomness comes from the ``np.random.Generator`` it is given.
+Part of ``soc_envs`` (they were ``baselines/scripted.py``): the demo
+(:mod:`soc_envs.demo`), the examples and the learners' tests use them, and they need
+nothing beyond the envs' own dependencies. Each policy maps ``(env, observations, rng)``
+to the actions dict of ``env.step``; its randomness comes from the
+``np.random.Generator`` it is given.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Registration in PettingZoo's registry (``soc/catch-v0``, ``soc/pac-boy-v0``) and Gymnasium's.
+"""Registers every env: PettingZoo ids ``soc/<name>-v0``, Gymnasium ids ``soc_envs/Catch-v0``, ``soc_envs/PacBoy-v0``.
 
 PettingZoo and Gymnasium have no plugin discovery, so this runs when ``soc_envs`` is
 imported. PettingZoo releases before 1.27 have no registry: then only Gymnasium's is used.

@@ -7,6 +7,7 @@ reset into the next one) and must give the same observations, rewards, ends and 
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -17,7 +18,13 @@ import pytest
 from gymnasium import spaces
 
 import soc_envs  # noqa: F401 - registers the flat envs
-from soc_envs import catch_v0, falling_fruit_v0, fruit_collection_v0, pac_boy_v0
+from baselines.common import checks
+from soc_envs import aggregators, catch_v0, falling_fruit_v0, fruit_collection_v0, pac_boy_v0
+from soc_envs.core._validate import check_float
+from soc_envs.core.catch import CatchConfig
+from soc_envs.core.falling_fruit import FallingFruitConfig
+from soc_envs.core.fruit_collection import FruitCollectionConfig
+from soc_envs.core.pac_boy import PacBoyConfig
 from soc_envs.envs.flat import CatchFlatEnv, PacBoyFlatEnv
 
 SEED = 17
@@ -586,6 +593,11 @@ CATCH_CONFIGS = [
     ({"asi": -2}, ValueError, "asi must be >= 1"),
     ({"comm_reward": -0.1}, ValueError, "comm_reward must be >= 0"),
     ({"comm_reward": float("nan")}, ValueError, "comm_reward must not be NaN"),
+    ({"comm_reward": float("inf")}, ValueError, "comm_reward must be finite, got inf"),
+    ({"comm_penalty": float("inf")}, ValueError, "comm_penalty must be finite, got inf"),
+    ({"comm_penalty": float("nan")}, ValueError, "comm_penalty must not be NaN"),
+    ({"high_gamma": float("nan")}, ValueError, "high_gamma must not be NaN"),
+    ({"low_gamma": float("-inf")}, ValueError, "low_gamma must be finite, got -inf"),
     ({"comm_penalty": -0.01}, ValueError, "comm_penalty must be >= 0"),
     ({"high_gamma": 1.5}, ValueError, "high_gamma must be <= 1"),
     ({"low_gamma": -0.5}, ValueError, "low_gamma must be >= 0"),
@@ -608,6 +620,10 @@ PAC_BOY_CONFIGS = [
     ({"fruit_probability": 1.5}, ValueError, "fruit_probability must be <= 1"),
     ({"fruit_probability": -0.2}, ValueError, "fruit_probability must be > 0"),
     ({"ghost_reward": float("nan")}, ValueError, "ghost_reward must not be NaN"),
+    ({"ghost_reward": float("-inf")}, ValueError, "ghost_reward must be finite, got -inf"),
+    ({"fruit_reward": float("inf")}, ValueError, "fruit_reward must be finite, got inf"),
+    ({"fruit_reward": np.float32("nan")}, ValueError, "fruit_reward must not be NaN"),
+    ({"fruit_probability": float("nan")}, ValueError, "fruit_probability must not be NaN"),
     ({"max_cycles": 0}, ValueError, MAX_CYCLES_LOW),
     ({"render_mode": "x"}, ValueError, "render_mode must be None or one of"),
     ({"aggregator": "nope"}, ValueError, "unknown aggregator 'nope'"),
@@ -656,6 +672,7 @@ PAC_BOY_FLAT_CONFIGS = [
     ({"obs_type": "x"}, ValueError, r"obs_type must be one of \('image', 'features'\), got 'x'"),
     ({"fruit_probability": 0}, ValueError, "fruit_probability must be > 0"),
     ({"fruit_probability": 1.5}, ValueError, "fruit_probability must be <= 1"),
+    ({"ghost_reward": float("inf")}, ValueError, "ghost_reward must be finite, got inf"),
     ({"max_steps": 0}, ValueError, "max_steps must be >= 1"),
     ({"render_mode": "x"}, ValueError, "render_mode must be None or one of"),
     ({"obs_type": None}, TypeError, "obs_type must be a str"),
@@ -727,3 +744,96 @@ def test_flat_catch_accepts_every_documented_size(size):
     env = gymnasium.make("soc_envs/Catch-v0", size=size)
     obs, _ = env.reset(seed=0)
     assert obs.shape == (1, size, size)
+
+
+# -- floats must be finite ------------------------------------------------------------------
+# Every float parameter goes through soc_envs.core._validate.check_float, which refuses NaN
+# and infinity (no parameter of the suite means anything at infinity). The env parameters
+# are in the *_CONFIGS tables above; these are the other users of check_float.
+
+FLOAT_PARAMETERS: dict[str, Callable[[float], Any]] = {
+    "epsilon": lambda x: aggregators.SumQ(epsilon=x),
+    "p": lambda x: aggregators.GeneralizedMean(p=x),
+    "lr": lambda x: checks.check_lr("lr", x),
+    "gamma": checks.check_gamma,
+    "epsilon_final": lambda x: checks.check_epsilon("epsilon_final", x),
+}
+
+
+@pytest.mark.parametrize("value", [float("inf"), float("-inf"), float("nan"), np.float64("inf")])
+@pytest.mark.parametrize("name", sorted(FLOAT_PARAMETERS))
+def test_float_parameters_refuse_inf_and_nan(name, value):
+    with pytest.raises(ValueError, match=rf"^{name} must (not be NaN|be finite, got -?inf)"):
+        FLOAT_PARAMETERS[name](value)
+
+
+@pytest.mark.parametrize("value", [float("inf"), float("-inf"), float("nan")])
+def test_check_float_without_bounds_refuses_inf_and_nan(value):
+    with pytest.raises(ValueError, match="^reward must"):
+        check_float("reward", value)
+
+
+# -- configs store plain Python values --------------------------------------------------------
+
+NUMPY_CONFIGS = [
+    (
+        CatchConfig,
+        {
+            "size": np.int64(24),
+            "max_steps": np.int32(10),
+            "asi": np.uint8(3),
+            "comm_reward": np.float32(0.25),
+            "comm_penalty": np.int64(1),
+            "bbox": np.int16(15),
+            "high_gamma": np.float64(0.99),
+            "low_gamma": np.float16(0.5),
+        },
+    ),
+    (
+        PacBoyConfig,
+        {
+            "fruit_probability": np.float32(0.5),
+            "max_steps": np.int64(300),
+            "fruit_reward": np.int8(1),
+            "ghost_reward": np.float64(-10.0),
+        },
+    ),
+    (FruitCollectionConfig, {"size": np.int64(10), "num_fruits": np.int32(3), "max_steps": np.uint16(100)}),
+    (FallingFruitConfig, {"width": np.int64(10), "height": np.int32(8), "reach": np.int8(2), "max_steps": np.int64(5)}),
+]
+
+
+@pytest.mark.parametrize(("config_class", "kwargs"), NUMPY_CONFIGS, ids=lambda c: getattr(c, "__name__", ""))
+def test_configs_store_plain_python_numbers(config_class, kwargs):
+    # every field is given as a numpy scalar; the config keeps the Python int / float of the annotation
+    assert {f.name for f in dataclasses.fields(config_class)} == set(kwargs), "a field is missing from this test"
+    config = config_class(**kwargs)
+    for field in dataclasses.fields(config_class):
+        value = getattr(config, field.name)
+        expected = int if field.type.startswith("int") else float
+        assert type(value) is expected, f"{config_class.__name__}.{field.name} is {type(value).__name__}"
+        assert value == kwargs[field.name]
+
+
+@pytest.mark.parametrize("config_class", [CatchConfig, PacBoyConfig, FruitCollectionConfig, FallingFruitConfig])
+def test_configs_store_plain_python_defaults(config_class):
+    # the defaults too: optional fields left None stay None
+    config = config_class()
+    for field in dataclasses.fields(config_class):
+        value = getattr(config, field.name)
+        if value is None:
+            assert "None" in field.type
+        else:
+            assert type(value) is (int if field.type.startswith("int") else float), field.name
+
+
+def test_config_float_fields_take_ints_and_optional_fields_none():
+    config = CatchConfig(comm_reward=1, high_gamma=np.int64(1), comm_penalty=None, max_steps=None)
+    assert (type(config.comm_reward), type(config.high_gamma)) == (float, float)
+    assert config.comm_penalty is None and config.max_steps is None
+    assert type(CatchConfig(comm_penalty=np.int8(0)).comm_penalty) is float
+
+
+def test_env_configs_are_plain_python():
+    env = catch_v0.parallel_env(size=np.int64(12), bbox=np.int32(5), comm_reward=np.float32(0.5))
+    assert (type(env.config.size), type(env.config.bbox), type(env.config.comm_reward)) == (int, int, float)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from baselines.bench import results
 from baselines.bench.experiments import EXPERIMENTS
 from baselines.bench.registry import TORCH_LEARNERS, build_learner
 from baselines.bench.results import BASE_COLUMNS
@@ -160,3 +162,66 @@ def test_every_torch_learner_takes_the_device(name):
     assert build_learner(name, kwargs, seed=0, device="cpu").env_steps == 0
     with pytest.raises((RuntimeError, ValueError)):
         build_learner(name, kwargs, seed=0, device="no_such_device")
+
+
+def test_list_into_a_closed_pipe_exits_quietly():
+    # `soc-bench list | head -1`: the reader leaves early; no BrokenPipeError traceback
+    command = f"{shlex.quote(sys.executable)} -m baselines.bench list | head -1"
+    result = subprocess.run(command, shell=True, cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
+    assert result.stderr == ""
+    assert result.stdout.strip() in EXPERIMENTS
+    # the same with the reader gone before the first byte is written (deterministic): exit status 1
+    process = subprocess.Popen(
+        [sys.executable, "-m", "baselines.bench", "list"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    process.stdout.close()
+    stderr = process.stderr.read()
+    assert process.wait(timeout=120) == 1
+    assert stderr == b""
+
+
+TRY_LOCK = (
+    "import sys; from filelock import FileLock, Timeout\n"
+    "lock = FileLock(sys.argv[1])\n"
+    "try:\n"
+    "    lock.acquire(timeout=0)\n"
+    "    lock.release()\n"
+    "    print('free')\n"
+    "except Timeout:\n"
+    "    print('busy')\n"
+)
+
+
+def test_results_lock_is_exclusive_across_processes(tmp_path):
+    from filelock import FileLock, Timeout
+
+    lock_path = tmp_path / results.LOCK_FILE
+
+    def other_process() -> str:
+        return subprocess.run(
+            [sys.executable, "-c", TRY_LOCK, str(lock_path)], capture_output=True, text=True, check=True, timeout=60
+        ).stdout.strip()
+
+    with results.locked(tmp_path):
+        assert lock_path.exists()
+        with pytest.raises(Timeout):
+            FileLock(lock_path).acquire(timeout=0)
+        assert other_process() == "busy"
+    assert other_process() == "free"
+
+
+def test_bench_imports_and_locks_without_fcntl(tmp_path):
+    # fcntl does not exist on Windows: the CLI and the results lock must not need it
+    code = (
+        "import sys; sys.modules['fcntl'] = None\n"
+        "from pathlib import Path\n"
+        "import baselines.bench.cli\n"
+        "from baselines.bench import results\n"
+        "with results.locked(Path(sys.argv[1])):\n"
+        "    print('locked')\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=120, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "locked"

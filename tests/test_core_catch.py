@@ -482,6 +482,10 @@ def test_soc_observations():
         {"high_gamma": 1.5},
         {"low_gamma": -0.1},
         {"comm_reward": float("nan")},
+        {"comm_reward": float("inf")},
+        {"comm_penalty": float("inf")},
+        {"high_gamma": float("nan")},
+        {"low_gamma": float("-inf")},
     ],
 )
 def test_config_rejects_bad_values(kwargs):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -87,7 +88,24 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``soc-bench`` console script."""
+    """Entry point of the ``soc-bench`` console script; returns the exit status.
+
+    A reader that stops early (``soc-bench list | head``) closes stdout under us: that
+    ends the command quietly with status 1 instead of a ``BrokenPipeError`` traceback.
+    """
+    try:
+        status = _main(argv)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handler, not at interpreter exit
+        return status
+    except BrokenPipeError:
+        # the Python documentation's recipe (signal module, "Note on SIGPIPE"): point stdout at
+        # devnull, so that the flush at interpreter exit has nowhere to fail, and exit non-zero
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="soc-bench", description="Reproduce the experiments of the SoC paper.")
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("list", help="the experiments and their cost per budget")

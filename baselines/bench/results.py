@@ -8,14 +8,15 @@ the old file or the new one, never a torn one.
 from __future__ import annotations
 
 import csv
-import fcntl
 import io
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+from filelock import FileLock
 
 from baselines.common.atomic import atomic_writer
 
@@ -34,6 +35,8 @@ BASE_COLUMNS = (
 
 RUN_FILE = "rows.csv"
 DONE_FILE = "done"
+LOCK_FILE = ".lock"
+"""The lock file of a results folder, ``folder/.lock``."""
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -93,15 +96,16 @@ def _parse(key: str, value: str) -> Any:
 
 
 @contextmanager
-def locked(folder: Path):
-    """An exclusive lock on ``folder`` (parallel runs merging into one results.csv)."""
+def locked(folder: Path) -> Iterator[None]:
+    """An exclusive lock on ``folder`` (parallel runs merging into one results.csv), blocking until it is free.
+
+    ``filelock`` takes an OS lock on ``folder/.lock`` (``flock`` on Unix, ``msvcrt`` on
+    Windows, so the module needs no ``fcntl``): the OS drops it when the holder dies, so
+    a killed run never leaves the folder locked.
+    """
     folder.mkdir(parents=True, exist_ok=True)
-    with open(folder / ".lock", "w") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+    with FileLock(folder / LOCK_FILE):
+        yield
 
 
 def run_dir(out: Path, method: str, seed: int) -> Path:

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from soc_envs.core._validate import check_float, check_int
+from soc_envs.core._validate import check_float, check_int, store
 from soc_envs.core.rng import BatchUniforms
 
 LEFT, STAY, RIGHT = 0, 1, 2
@@ -44,6 +44,9 @@ FLAT_REWARDS = np.array([0.0, -1.0, 1.0], dtype=np.float32)
 @dataclass(frozen=True)
 class CatchConfig:
     """Parameters of Catch and of its SoC decomposition.
+
+    Every field is checked, then stored as a plain Python ``int`` / ``float`` (a numpy
+    scalar is converted; an optional field left None stays None).
 
     Attributes:
         size: N, the screen is N x N pixels (N >= 5; the paper uses 24, 48, 84).
@@ -71,20 +74,19 @@ class CatchConfig:
     low_gamma: float = 0.65
 
     def __post_init__(self) -> None:
-        check_int("size", self.size, minimum=5)
-        if self.max_steps is not None:
-            check_int("max_steps", self.max_steps, minimum=1)
-        check_int("asi", self.asi, minimum=1)
-        check_float("comm_reward", self.comm_reward, minimum=0.0)
-        if self.comm_penalty is not None:
-            check_float("comm_penalty", self.comm_penalty, minimum=0.0)
+        # store the checked values: a numpy scalar becomes the Python number, so no kernel or learner sniffs types
+        store(self, "size", check_int, minimum=5)
+        store(self, "max_steps", check_int, optional=True, minimum=1)
+        store(self, "asi", check_int, minimum=1)
+        store(self, "comm_reward", check_float, minimum=0.0)
+        store(self, "comm_penalty", check_float, optional=True, minimum=0.0)
         if self.bbox is None:
             object.__setattr__(self, "bbox", min(PAPER_BBOX, self.size))  # frozen: resolve once
-        check_int("bbox", self.bbox, minimum=1)
+        store(self, "bbox", check_int, minimum=1)
         if self.bbox > self.size:
             raise ValueError(f"bbox ({self.bbox}) must be <= size ({self.size})")
-        check_float("high_gamma", self.high_gamma, minimum=0.0, maximum=1.0)
-        check_float("low_gamma", self.low_gamma, minimum=0.0, maximum=1.0)
+        store(self, "high_gamma", check_float, minimum=0.0, maximum=1.0)
+        store(self, "low_gamma", check_float, minimum=0.0, maximum=1.0)
 
     @property
     def num_messages(self) -> int:

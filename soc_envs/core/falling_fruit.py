@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from soc_envs.core._validate import check_int
+from soc_envs.core._validate import check_int, store
 from soc_envs.core.rng import BatchUniforms
 
 LEFT, STAY, RIGHT = 0, 1, 2
@@ -56,6 +56,9 @@ _MOVES = np.array([-1, 0, 1], dtype=np.int64)
 class FallingFruitConfig:
     """Parameters of falling fruit.
 
+    Every field is checked, then stored as a plain Python ``int`` (a numpy
+    scalar is converted; an optional field left None stays None).
+
     Attributes:
         width: W, columns (>= 2).
         height: H, rows (>= 2); an episode is H - 1 steps.
@@ -69,13 +72,13 @@ class FallingFruitConfig:
     max_steps: int | None = None
 
     def __post_init__(self) -> None:
-        check_int("width", self.width, minimum=2)
-        check_int("height", self.height, minimum=2)
-        check_int("reach", self.reach, minimum=0)
+        # store the checked values: a numpy scalar becomes the Python int, so no kernel or learner sniffs types
+        store(self, "width", check_int, minimum=2)
+        store(self, "height", check_int, minimum=2)
+        store(self, "reach", check_int, minimum=0)
         if self.reach >= self.width:
             raise ValueError(f"reach ({self.reach}) must be < width ({self.width})")
-        if self.max_steps is not None:
-            check_int("max_steps", self.max_steps, minimum=1)
+        store(self, "max_steps", check_int, optional=True, minimum=1)
 
     @property
     def episode_steps(self) -> int:

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from soc_envs.core._validate import check_int
+from soc_envs.core._validate import check_int, store
 from soc_envs.core.rng import BatchUniforms
 
 NUM_ACTIONS = 9
@@ -52,6 +52,9 @@ DECOMPOSITIONS = ("per_fruit", "axes")
 class FruitCollectionConfig:
     """Parameters of fruit collection.
 
+    Every field is checked, then stored as a plain Python ``int`` (a numpy
+    scalar is converted; an optional field left None stays None).
+
     Attributes:
         size: N, the grid is N x N cells (N >= 2; the paper uses 10).
         num_fruits: n, fruits per episode (1 <= n < N * N).
@@ -63,12 +66,12 @@ class FruitCollectionConfig:
     max_steps: int | None = 100
 
     def __post_init__(self) -> None:
-        check_int("size", self.size, minimum=2)
-        check_int("num_fruits", self.num_fruits, minimum=1)
+        # store the checked values: a numpy scalar becomes the Python int, so no kernel or learner sniffs types
+        store(self, "size", check_int, minimum=2)
+        store(self, "num_fruits", check_int, minimum=1)
         if self.num_fruits >= self.size * self.size:
             raise ValueError(f"num_fruits ({self.num_fruits}) must be < size * size ({self.size * self.size})")
-        if self.max_steps is not None:
-            check_int("max_steps", self.max_steps, minimum=1)
+        store(self, "max_steps", check_int, optional=True, minimum=1)
 
     @property
     def num_cells(self) -> int:

@@ -24,13 +24,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from soc_envs.core import pac_boy_maze as maze
-from soc_envs.core._validate import check_float, check_int
+from soc_envs.core._validate import check_float, check_int, store
 from soc_envs.core.rng import BatchUniforms
 
 
 @dataclass(frozen=True)
 class PacBoyConfig:
     """Parameters of the Pac-Boy game.
+
+    Every field is checked, then stored as a plain Python ``int`` / ``float`` (a numpy
+    scalar is converted).
 
     Attributes:
         fruit_probability: chance that a fruit cell holds a fruit at reset, in (0, 1].
@@ -45,11 +48,11 @@ class PacBoyConfig:
     ghost_reward: float = -10.0
 
     def __post_init__(self) -> None:
-        p = check_float("fruit_probability", self.fruit_probability, minimum=0.0, maximum=1.0, open_minimum=True)
-        del p
-        check_int("max_steps", self.max_steps, minimum=1)
-        check_float("fruit_reward", self.fruit_reward)
-        check_float("ghost_reward", self.ghost_reward)
+        # store the checked values: a numpy scalar becomes the Python number, so no kernel or learner sniffs types
+        store(self, "fruit_probability", check_float, minimum=0.0, maximum=1.0, open_minimum=True)
+        store(self, "max_steps", check_int, minimum=1)
+        store(self, "fruit_reward", check_float)
+        store(self, "ghost_reward", check_float)
 
 
 @dataclass

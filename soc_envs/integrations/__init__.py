@@ -14,6 +14,8 @@ top, so import the module only where the library is installed:
   RLlib's ``MultiAgentEnv`` base class, plus an env creator and a policy mapping.
 - :mod:`soc_envs.integrations.sb3_shared` (``pip install "soc-envs[learners]"``): one
   SB3 policy shared by every agent, as an SB3 ``VecEnv`` with one slot per agent.
+- :mod:`soc_envs.integrations.sb3_vec` (``pip install "soc-envs[learners]"``): the flat
+  Catch and Pac-Boy views as one SB3 ``VecEnv`` of B games stepped in one call.
 
 The guides are in ``docs/integrations/``.
 """
