@@ -9,7 +9,7 @@ import pytest
 import soc_envs  # noqa: F401  (registers soc_envs/PacBoy-v0)
 from baselines.common.evaluation import evaluate_flat
 from baselines.linear.pac_boy import LinearQPacBoy
-from baselines.tabular.driver import epsilon_greedy
+from baselines.tabular.updates import epsilon_greedy
 from soc_envs.core import pac_boy, pac_boy_soc
 from soc_envs.core.rng import BatchUniforms, generators_from_seeds
 
@@ -42,9 +42,9 @@ def test_updates_equal_the_dense_semi_gradient(num_envs):
         x = pac_boy_soc.features(state).astype(np.float64)  # dense [B, 17252], reference only
         q = x @ weights
         np.testing.assert_allclose(learner.q_values(state), q, rtol=0, atol=1e-12)
-        actions = epsilon_greedy(learner._train_q_values(state), learner._epsilon(), learner._explore)
+        actions = epsilon_greedy(learner._acting_q_values(state), learner._epsilon(), learner._explore)
         outcome = envs.step(actions)
-        learner._learn(state, actions, outcome)
+        learner._learn(state, actions, outcome, frozenset(learner.schedule.agents))
         next_q = (pac_boy_soc.features(outcome.state) @ weights).max(axis=1)
         target = outcome.reward + learner.gamma * np.where(outcome.terminated, 0.0, next_q)
         delta = target - q[np.arange(num_envs), actions]
@@ -64,13 +64,13 @@ def test_save_load_continues_bit_for_bit(tmp_path):
     first = LinearQPacBoy(**kwargs)
     first.train(2500)
     first.evaluate(500)
-    first.save(tmp_path / "linear.pkl")
-    resumed = LinearQPacBoy.load(tmp_path / "linear.pkl")
+    first.save(tmp_path / "linear.ckpt")
+    resumed = LinearQPacBoy.load(tmp_path / "linear.ckpt")
     resumed.train(2500)
     assert resumed.evaluate(1000) == expected
     assert np.array_equal(resumed.weights, straight.weights)
-    assert (resumed.env_steps, resumed.eval_phase, resumed.schedule) == (5000, 2, straight.schedule)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["linear.pkl"]
+    assert (resumed.env_steps, resumed.eval_phase, resumed.epsilon_schedule) == (5000, 2, straight.epsilon_schedule)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["linear.ckpt"]
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -7,8 +7,8 @@ import copy
 import numpy as np
 import pytest
 
-from baselines.tabular.driver import sequential_update
 from baselines.tabular.soc_pac_boy import SoCTabularPacBoy, _max_over_actions, _max_py
+from baselines.tabular.updates import sequential_update
 from soc_envs.aggregators import MajorityVote, argmax_random_ties, vote_counts
 from soc_envs.core import pac_boy
 from soc_envs.core.pac_boy import PacBoyConfig, PacBoyState

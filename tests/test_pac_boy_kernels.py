@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from bitwise import assert_same as _assert_same
 
-from baselines.tabular.driver import sequential_update
 from baselines.tabular.soc_pac_boy import SoCTabularPacBoy
+from baselines.tabular.updates import sequential_update
 from soc_envs import kernels
 from soc_envs.aggregators import MajorityVote, MaxQ, RankVote, SumQ
 from soc_envs.core.rng import BatchUniforms
@@ -253,13 +253,13 @@ def test_soc_tabular_save_load_continues_across_backends(tmp_path):
     pair = _learner_pair(3, seed=8, max_steps=25, share_ghost_table=False)
     for learner in pair:
         learner.train(3 * 100)
-    pair[0].save(tmp_path / "numpy.pkl")
-    pair[1].save(tmp_path / "numba.pkl")
+    pair[0].save(tmp_path / "numpy.ckpt")
+    pair[1].save(tmp_path / "numba.ckpt")
     # each checkpoint continues on the other backend, and on its own
     loaded = [
-        SoCTabularPacBoy.load(tmp_path / "numba.pkl", backend="numpy"),
-        SoCTabularPacBoy.load(tmp_path / "numpy.pkl", backend="numba"),
-        SoCTabularPacBoy.load(tmp_path / "numba.pkl"),
+        SoCTabularPacBoy.load(tmp_path / "numba.ckpt", backend="numpy"),
+        SoCTabularPacBoy.load(tmp_path / "numpy.ckpt", backend="numba"),
+        SoCTabularPacBoy.load(tmp_path / "numba.ckpt"),
     ]
     assert [learner.backend for learner in loaded[:2]] == ["numpy", "numba"]
     for learner in (*pair, *loaded):
@@ -267,7 +267,7 @@ def test_soc_tabular_save_load_continues_across_backends(tmp_path):
     for learner in (pair[1], *loaded):
         _assert_same_learners(pair[0], learner)
     with pytest.raises(ValueError, match="unknown backend"):
-        SoCTabularPacBoy.load(tmp_path / "numpy.pkl", backend="gpu")
+        SoCTabularPacBoy.load(tmp_path / "numpy.ckpt", backend="gpu")
 
 
 def test_soc_tabular_bad_steps_raise_before_training():

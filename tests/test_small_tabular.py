@@ -1,4 +1,4 @@
-"""Tabular learners of the small examples: schedules, the acyclic convergence claim, determinism, save / load."""
+"""Tabular learners of the small examples: schedules, the acyclic convergence claim, determinism, checkpoints."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
+from baselines.common.checkpoint import CheckpointError
 from baselines.common.training_schedule import CyclicParallelWarning, make_schedule
 from baselines.tabular.small_examples import FallingFruitQ, FruitCollectionQ, shortest_tour
 from soc_envs import falling_fruit_v0, fruit_collection_v0
@@ -194,13 +195,72 @@ def test_same_seed_same_learning_and_exact_resume(name, tmp_path):
     resumed = LEARNERS[name]()
     resumed.train(1_000)
     assert resumed.evaluate(300) == first
-    resumed.save(tmp_path / "checkpoint.pkl")
-    loaded = type(resumed).load(tmp_path / "checkpoint.pkl")
+    resumed.save(tmp_path / "checkpoint.ckpt")
+    loaded = type(resumed).load(tmp_path / "checkpoint.ckpt")
     loaded.train(1_000)
     assert loaded.evaluate(300) == second
     for key, table in straight.q_tables().items():
         np.testing.assert_array_equal(loaded.q_tables()[key], table)
     assert loaded.env_steps == straight.env_steps == 2_000
+
+
+def test_load_refuses_a_damaged_or_foreign_checkpoint(tmp_path):
+    falling = FallingFruitQ(seed=0, num_envs=2, lr_decay=0.8)
+    falling.train(100)
+    path = tmp_path / "falling.ckpt"
+    falling.save(path)
+    with pytest.raises(CheckpointError, match="'falling_fruit_q' checkpoint, not 'fruit_q'"):
+        FruitCollectionQ.load(path)
+    data = path.read_bytes()
+    path.write_bytes(data[:-40])  # the zip's directory is at the end
+    with pytest.raises(CheckpointError, match="truncated or corrupted") as error:
+        FallingFruitQ.load(path)
+    assert str(path) in str(error.value) and "\n" not in str(error.value)
+
+
+def test_numpy_scalar_settings_are_stored_as_python_values(tmp_path):
+    falling = FallingFruitQ(
+        seed=np.int64(2),
+        decomposition=np.str_("cyclic"),
+        width=np.int64(5),
+        height=np.int32(4),
+        reach=np.int64(1),
+        lr=np.float64(0.5),
+        gamma=np.float32(0.5),
+        epsilon=np.float64(0.2),
+        lr_decay=np.float64(0.75),
+        num_envs=np.int64(2),
+        schedule=np.str_("coordinate_descent"),
+        phase_steps=np.int64(40),
+        rounds=np.int64(3),
+        eval_seed_base=np.int64(5),
+    )
+    fruit = FruitCollectionQ(
+        seed=np.int64(1),
+        num_fruits=np.int64(2),
+        decomposition="per_fruit",
+        size=np.int64(4),
+        max_steps=np.int64(30),
+        lr=np.float64(1.0),
+        epsilon_initial=np.float64(0.3),
+        epsilon_anneal_steps=np.int64(100),
+        share_tables=np.bool_(False),
+    )
+    plain = (int, float, bool, str, type(None))
+    for learner in (falling, fruit):
+        config = learner._config()
+        for key, value in config.items():
+            values = [a for group in value for a in group] if key == "groups" else [value]
+            assert all(type(v) in plain for v in values), (key, value, type(value))
+        learner.train(80)
+        learner.save(tmp_path / "numpy.ckpt")
+        loaded = type(learner).load(tmp_path / "numpy.ckpt")
+        assert loaded._config() == config
+        loaded.train(80)
+        learner.train(80)
+        assert loaded.evaluate(50) == learner.evaluate(50)
+    assert type(falling.lr_decay) is float and type(falling.schedule.phase_steps) is int
+    assert fruit.share_tables is False and type(fruit.config.num_fruits) is int
 
 
 def test_bad_learner_settings():

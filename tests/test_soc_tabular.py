@@ -1,14 +1,17 @@
-"""SoC tabular Q-learning on Pac-Boy: learning, exact batched updates, determinism, save / load, transfer, act."""
+"""SoC tabular Q-learning on Pac-Boy: learning, exact batched updates, determinism, checkpoints, transfer, act."""
 
 from __future__ import annotations
+
+import zipfile
 
 import numpy as np
 import pytest
 
+from baselines.common.checkpoint import CheckpointError
 from baselines.common.evaluation import evaluate_parallel
 from baselines.linear.pac_boy import LinearQPacBoy
-from baselines.tabular.driver import epsilon_greedy, sequential_update
 from baselines.tabular.soc_pac_boy import SoCTabularPacBoy
+from baselines.tabular.updates import epsilon_greedy, sequential_update
 from soc_envs import pac_boy_v0
 
 
@@ -69,7 +72,7 @@ def test_vectorised_updates_equal_a_per_agent_loop(num_envs, share):
         state = envs.state
         actions = epsilon_greedy(learner.q_values(state), 0.1, learner._explore)
         outcome = envs.step(actions)
-        learner._learn(state, actions, outcome)
+        learner._learn(state, actions, outcome, frozenset(learner.schedule.agents))
         _reference_learn(reference, state, actions, outcome)
     np.testing.assert_allclose(learner.fruit_q, reference.fruit_q, rtol=0, atol=1e-12)
     np.testing.assert_allclose(learner.ghost_q, reference.ghost_q, rtol=0, atol=1e-12)
@@ -126,7 +129,7 @@ def test_save_load_continues_bit_for_bit(tmp_path):
     first.pretrain("both", 1000)
     first.train(5000)
     first.evaluate(1000)
-    path = tmp_path / "soc.pkl"
+    path = tmp_path / "soc.ckpt"
     first.save(path)
     del first
     resumed = SoCTabularPacBoy.load(path)
@@ -136,13 +139,53 @@ def test_save_load_continues_bit_for_bit(tmp_path):
     assert np.array_equal(resumed.fruit_q, straight.fruit_q) and np.array_equal(resumed.ghost_q, straight.ghost_q)
     for name in ("pacboy", "ghosts", "fruits", "t"):
         assert np.array_equal(getattr(resumed._train.state, name), getattr(straight._train.state, name))
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["soc.pkl"]  # the temp file was renamed away
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["soc.ckpt"]  # the temp file was renamed away
 
 
-def test_load_refuses_another_learner(tmp_path):
-    LinearQPacBoy(seed=0).save(tmp_path / "linear.pkl")
-    with pytest.raises(ValueError, match="linear"):
-        SoCTabularPacBoy.load(tmp_path / "linear.pkl")
+def test_load_refuses_another_learner_and_a_damaged_file(tmp_path):
+    LinearQPacBoy(seed=0).save(tmp_path / "linear.ckpt")
+    with pytest.raises(CheckpointError, match="'linear' checkpoint"):
+        SoCTabularPacBoy.load(tmp_path / "linear.ckpt")
+    learner = SoCTabularPacBoy(seed=0, num_envs=2)
+    learner.pretrain("ghosts", 20)
+    learner.train(20)
+    path = tmp_path / "soc.ckpt"
+    learner.save(path)
+    assert zipfile.is_zipfile(path)  # the checkpoint format: JSON and .npy arrays, no pickle
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="truncated or corrupted") as error:
+        SoCTabularPacBoy.load(path)
+    assert str(path) in str(error.value)
+
+
+def test_numpy_scalar_settings_are_stored_as_python_values(tmp_path):
+    kwargs = {
+        "seed": np.int64(3),
+        "num_envs": np.int64(2),
+        "fruit_lr": np.float64(0.5),
+        "ghost_lr": np.float32(0.25),
+        "gamma": np.float64(0.4),
+        "epsilon": np.float64(0.1),
+        "share_ghost_table": np.bool_(False),
+        "max_steps": np.int32(50),
+        "fruit_probability": np.float64(0.5),
+        "eval_seed_base": np.int64(77),
+    }
+    learner = SoCTabularPacBoy(**kwargs, backend="numpy")
+    config = learner._config()
+    assert {k: type(v) for k, v in config.items()} == {k: type(v.item()) for k, v in kwargs.items()}
+    assert config == {k: v.item() for k, v in kwargs.items()}
+    assert type(learner.config.max_steps) is int and type(learner.config.fruit_probability) is float
+    plain = SoCTabularPacBoy(**{k: v.item() for k, v in kwargs.items()}, backend="numpy")
+    for each in (learner, plain):
+        each.train(100)
+    assert learner.evaluate(200) == plain.evaluate(200)
+    assert np.array_equal(learner.ghost_q, plain.ghost_q)
+    learner.save(tmp_path / "numpy_scalars.ckpt")
+    assert SoCTabularPacBoy.load(tmp_path / "numpy_scalars.ckpt")._config() == config
+    linear = LinearQPacBoy(seed=np.int64(1), lr=np.float64(0.01), epsilon_anneal_steps=np.int64(100))
+    assert all(type(v) in (int, float) for v in linear._config().values()), linear._config()
 
 
 @pytest.mark.parametrize("share", [True, False])

@@ -207,12 +207,11 @@ def _vector_pac_boy(num_envs: int, backend: str = "auto") -> Callable[[bool], tu
 # -- learners -------------------------------------------------------------------------------------
 def _soc_tabular(num_envs: int, backend: str = "auto") -> Callable[[bool], tuple[Timed, Timed]]:
     def build(quick: bool) -> tuple[Timed, Timed]:
-        from baselines.tabular.driver import PacBoyEnvs
         from baselines.tabular.soc_pac_boy import SoCTabularPacBoy
         from soc_envs.core.rng import BatchUniforms
 
         learner = SoCTabularPacBoy(seed=0, num_envs=num_envs, backend=backend)
-        envs = PacBoyEnvs(learner.config, [np.random.default_rng([1, i]) for i in range(num_envs)])
+        envs = learner._games([np.random.default_rng([1, i]) for i in range(num_envs)])
         pick = BatchUniforms([np.random.default_rng([2, i]) for i in range(num_envs)])
         four = np.full(num_envs, 4)
 

@@ -19,8 +19,9 @@ B > 1 the B transitions of a batch step are one minibatch: every delta is comput
 from the weights before the step and the B updates are summed; B = 1 (the default) is
 the paper's online learner.
 
-Seeding, evaluation and save / load are :class:`baselines.tabular.soc_pac_boy.PacBoyCoreLearner`'s:
-same seed, same training and evaluation games as the SoC learner.
+The training loop, seeding, evaluation and checkpoints are the driver's
+(:class:`baselines.tabular.driver.PacBoyTableLearner`): same seed, same training and
+evaluation games as the SoC learner.
 """
 
 from __future__ import annotations
@@ -31,19 +32,20 @@ import numpy as np
 
 from baselines.common.checks import check_epsilon, check_gamma, check_lr
 from baselines.common.exploration import LinearSchedule
-from baselines.tabular.driver import PacBoyCoreLearner, epsilon_greedy
+from baselines.tabular.driver import PacBoyTableLearner, flat_graph
+from baselines.tabular.updates import epsilon_greedy
 from soc_envs.core import pac_boy_soc
 from soc_envs.core._validate import check_int
 from soc_envs.core.pac_boy import PacBoyState, PacBoyStep
 from soc_envs.core.pac_boy_maze import NUM_ACTIONS
 
 
-class LinearQPacBoy(PacBoyCoreLearner):
+class LinearQPacBoy(PacBoyTableLearner):
     """Linear Q-learning on Pac-Boy's 17,252 binary features.
 
     Args:
         seed, num_envs, max_steps, fruit_probability, eval_seed_base: see
-            :class:`baselines.tabular.soc_pac_boy.PacBoyCoreLearner`.
+            :class:`baselines.tabular.driver.PacBoyTableLearner`.
         lr: learning rate, in (0, 1] (paper: 0.005).
         gamma: discount, in [0, 1] (paper: 0.9).
         epsilon_initial, epsilon_final: exploration at the start and after the anneal,
@@ -66,10 +68,10 @@ class LinearQPacBoy(PacBoyCoreLearner):
         fruit_probability: float = 0.5,
         eval_seed_base: int | None = None,
     ) -> None:
-        super().__init__(seed, num_envs, max_steps, fruit_probability, eval_seed_base)
+        super().__init__(seed, num_envs, max_steps, fruit_probability, eval_seed_base, flat_graph("pac_boy/flat"))
         self.lr = check_lr("lr", lr)
         self.gamma = check_gamma(gamma)
-        self.schedule = LinearSchedule(
+        self.epsilon_schedule = LinearSchedule(
             check_epsilon("epsilon_initial", epsilon_initial),
             check_epsilon("epsilon_final", epsilon_final),
             check_int("epsilon_anneal_steps", epsilon_anneal_steps, minimum=0),
@@ -112,37 +114,32 @@ class LinearQPacBoy(PacBoyCoreLearner):
             self._memo = (state, *pac_boy_soc.active_features(state))
         return self._memo[1], self._memo[2]
 
-    def _train_q_values(self, state: PacBoyState) -> np.ndarray:
+    def _acting_q_values(self, state: PacBoyState) -> np.ndarray:
         return self._q(*self._features(state), state.pacboy.shape[0])
 
     # -- learning --------------------------------------------------------------------------
-    def _epsilon(self) -> float:
-        return self.schedule(self.env_steps)
-
-    def _learn(self, state: PacBoyState, actions: np.ndarray, outcome: PacBoyStep) -> None:
+    def _learn(self, state: PacBoyState, actions: np.ndarray, outcome: PacBoyStep, learning: frozenset[str]) -> None:
         batch = actions.shape[0]
         rows = np.arange(batch)
         env, feature = self._features(state)
         q = self._q(env, feature, batch)[rows, actions]
-        next_q = self._train_q_values(outcome.state).max(axis=1)
+        next_q = self._acting_q_values(outcome.state).max(axis=1)
         target = outcome.reward + self.gamma * np.where(outcome.terminated, 0.0, next_q)
         delta = self.lr * (target - q)
         # add.at: with B > 1 two envs can share an active feature; their updates add up
         np.add.at(self.weights, (feature, actions[env]), delta[env])
 
-    # -- save / load -----------------------------------------------------------------------
+    # -- checkpoints ------------------------------------------------------------------------
     def _config(self) -> dict[str, Any]:
+        s = self.epsilon_schedule
         return {
             **self._base_config(),
             "lr": self.lr,
             "gamma": self.gamma,
-            "epsilon_initial": self.schedule.initial,
-            "epsilon_final": self.schedule.final,
-            "epsilon_anneal_steps": self.schedule.anneal_steps,
+            "epsilon_initial": s.initial,
+            "epsilon_final": s.final,
+            "epsilon_anneal_steps": s.anneal_steps,
         }
 
-    def _tables(self) -> dict[str, np.ndarray]:
+    def _arrays(self) -> dict[str, np.ndarray]:
         return {"weights": self.weights}
-
-    def _set_tables(self, tables: dict[str, np.ndarray]) -> None:
-        self.weights = np.array(tables["weights"], dtype=np.float64, order="C")

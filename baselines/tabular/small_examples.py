@@ -1,7 +1,9 @@
 """Tabular (and linear) Q-learning for the paper's small examples, flat and SoC, on the batched cores.
 
-Two learners, one driver (:class:`SmallCoreLearner`: B training games with auto-reset,
-greedy evaluation on fresh seeded games, exact save / load, a :class:`TrainingSchedule`):
+Two learners on the one driver of every table learner
+(:class:`baselines.tabular.driver.BatchedTableLearner`: B training games with auto-reset,
+a :class:`~baselines.common.training_schedule.TrainingSchedule`, greedy evaluation on
+fresh seeded games, exact checkpoints); each supplies its game's hooks:
 
 - :class:`FruitCollectionQ` on fruit collection (:mod:`soc_envs.core.fruit_collection`):
   ``flat``: linear Q on the one-hot (robot cell, fruit j cell) blocks of every fruit
@@ -28,246 +30,35 @@ Updates are the usual one-step Q-learning, ``Q += lr (target - Q)``, target ``r`
 terminal transition of the agent's own MDP, ``r + gamma max Q(s')`` otherwise
 (truncation bootstraps: the time limit is not part of any local state). With B > 1 the
 B transitions of a batch step are applied one after the other in env order, from
-targets fixed beforehand (:func:`baselines.tabular.driver.sequential_update`); the flat
+targets fixed beforehand (:func:`baselines.tabular.updates.sequential_update`); the flat
 linear learner sums the B semi-gradient steps. B = 1 is the online learner.
 
-Seeding: everything flows from ``seed`` (:func:`baselines.tabular.driver.seed_streams`):
-training games, exploration, ``act``. Evaluation phase k plays one fresh game seeded
-``eval_seed_base + k`` (default ``1_000_000 * (seed + 1)``), with ties broken from a
-child stream of that game's generator, as the envs' aggregators do.
+Seeding and evaluation are the driver's: the named streams of ``seed``
+(:data:`baselines.tabular.driver.STREAMS`: training games, exploration, ``act``);
+evaluation phase k plays one fresh game seeded ``eval_seed_base + k`` (default
+``1_000_000 * (seed + 1)``), with ties broken from a child stream of that game's
+generator, as the envs' aggregators do.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-import pickle
-from abc import abstractmethod
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from baselines.common.checks import check_epsilon, check_gamma, check_lr
 from baselines.common.exploration import LinearSchedule
-from baselines.common.learner import EvalResult, Learner
-from baselines.common.training_schedule import PARALLEL, TrainingSchedule, make_schedule
-from baselines.tabular.driver import (
-    EVAL_SEED_STRIDE,
-    atomic_write,
-    epsilon_greedy,
-    seed_streams,
-    sequential_update,
-)
+from baselines.common.training_schedule import PARALLEL
+from baselines.tabular.driver import FLAT_AGENT, BatchedTableLearner, flat_graph
+from baselines.tabular.updates import epsilon_greedy, sequential_update
 from soc_envs.core import falling_fruit as ff
 from soc_envs.core import fruit_collection as fc
 from soc_envs.core._validate import check_choice, check_float, check_int
-from soc_envs.core.rng import BatchUniforms, generators_from_seeds
-from soc_envs.dependency import AgentSpec, Decomposition, DependencyGraph
+from soc_envs.core.rng import BatchUniforms
 from soc_envs.envs.falling_fruit import decomposition_spec as falling_fruit_spec
 from soc_envs.envs.fruit_collection import decomposition_spec as fruit_collection_spec
-
-CHECKPOINT_FORMAT = 1
-FLAT_AGENT = "flat"
-
-
-def _flat_graph(name: str) -> DependencyGraph:
-    return Decomposition(name, (AgentSpec(FLAT_AGENT, {"state"}, {"state"}, {"flat"}),), {"flat": {"state"}}).graph()
-
-
-class SmallCoreLearner(Learner):
-    """Driver of a learner that plays a batched numpy core directly.
-
-    Subclasses supply the game (:meth:`_reset`, :meth:`_reset_rows`, :meth:`_step`), the
-    policy (:meth:`_behave`), the update (:meth:`_learn`) and the arrays to save.
-
-    Args:
-        seed: int >= 0.
-        num_envs: B >= 1 training games stepped together; ``train(steps)`` needs a multiple of B.
-        graph: the decomposition's dependency graph (one ``"flat"`` agent for a flat learner).
-        schedule: ``"parallel"`` or ``"coordinate_descent"``.
-        phase_steps, rounds, groups: of coordinate descent (see :func:`make_schedule`).
-        eval_seed_base: evaluation phase k is seeded ``eval_seed_base + k``.
-    """
-
-    def __init__(
-        self,
-        seed: int,
-        num_envs: int,
-        graph: DependencyGraph,
-        schedule: str = PARALLEL,
-        phase_steps: int = 10_000,
-        rounds: int | None = None,
-        groups: list[list[str]] | None = None,
-        eval_seed_base: int | None = None,
-    ) -> None:
-        super().__init__(check_int("seed", seed, minimum=0))
-        self.num_envs = check_int("num_envs", num_envs, minimum=1)
-        self.graph = graph
-        self.schedule: TrainingSchedule = make_schedule(schedule, graph, groups, phase_steps, rounds)
-        if self.schedule.kind != PARALLEL and self.schedule.phase_steps % self.num_envs:
-            raise ValueError(f"phase_steps ({phase_steps}) must be a multiple of num_envs ({self.num_envs})")
-        if eval_seed_base is None:
-            eval_seed_base = EVAL_SEED_STRIDE * (self.seed + 1)
-        self.eval_seed_base = check_int("eval_seed_base", eval_seed_base, minimum=0)
-        self.eval_phase = 0
-        streams = seed_streams(self.seed, self.num_envs)
-        self._train_uniforms = BatchUniforms(streams["train"])
-        self._explore = BatchUniforms(streams["explore"])
-        self._act_uniforms = BatchUniforms(streams["act"])
-        self._state: Any = None  # built by the subclass's __init__ (self._start())
-
-    def _start(self) -> None:
-        self._state = self._reset(self._train_uniforms)
-
-    # -- what a subclass supplies ----------------------------------------------------------
-    @abstractmethod
-    def _reset(self, uniforms: BatchUniforms) -> Any:
-        """Initial states of ``uniforms.batch_size`` games."""
-
-    @abstractmethod
-    def _reset_rows(self, state: Any, uniforms: BatchUniforms, rows: np.ndarray) -> None:
-        """Reset games ``rows`` of ``state`` in place."""
-
-    @abstractmethod
-    def _step(self, state: Any, actions: np.ndarray) -> Any:
-        """The core's step outcome (with ``state``, ``reward``, ``terminated``, ``truncated``)."""
-
-    @abstractmethod
-    def _behave(self, state: Any, epsilon: float, uniforms: BatchUniforms) -> np.ndarray:
-        """The joint action int64[B, ...] in ``state`` (epsilon 0: greedy, ties random)."""
-
-    @abstractmethod
-    def _learn(self, state: Any, actions: np.ndarray, outcome: Any, learning: frozenset[str]) -> None:
-        """Update the ``learning`` agents from the batch transition."""
-
-    @abstractmethod
-    def _config(self) -> dict[str, Any]:
-        """The constructor's keyword arguments (``seed`` included)."""
-
-    @abstractmethod
-    def q_tables(self) -> dict[str, np.ndarray]:
-        """The learned arrays by name (the saved state of the value functions)."""
-
-    def _arrays(self) -> dict[str, np.ndarray]:
-        """Every array to save (default: the Q tables)."""
-        return self.q_tables()
-
-    def _epsilon(self) -> float:
-        return self.epsilon_schedule(self.env_steps)
-
-    def _episode_start(self, state: Any) -> dict[str, float]:
-        """Measurements of a game's first state, averaged over completed evaluation episodes."""
-        return {}
-
-    # -- the Learner interface -------------------------------------------------------------
-    def train(self, steps: int) -> None:
-        """Run ``steps`` training env steps (a multiple of ``num_envs``); the schedule says who learns."""
-        steps = check_int("steps", steps, minimum=0)
-        if steps % self.num_envs:
-            raise ValueError(f"steps ({steps}) must be a multiple of num_envs ({self.num_envs})")
-        for _ in range(steps // self.num_envs):
-            learning = self.schedule.learners(self.env_steps)
-            state = self._state
-            actions = self._behave(state, self._epsilon(), self._explore)
-            outcome = self._step(state, actions)
-            if learning:
-                self._learn(state, actions, outcome, learning)
-            ended = np.flatnonzero(outcome.terminated | outcome.truncated)
-            self._state = outcome.state
-            if ended.size:
-                self._state = outcome.state.copy()  # resets happen in place; keep the outcome intact
-                self._reset_rows(self._state, self._train_uniforms, ended)
-            self.env_steps += self.num_envs
-
-    def evaluate(self, steps: int) -> EvalResult:
-        """Play ``steps`` steps greedily (ties random) on this phase's fresh evaluation game."""
-        steps = check_int("steps", steps, minimum=0)
-        generator = generators_from_seeds([self.eval_seed_base + self.eval_phase])[0]
-        self.eval_phase += 1
-        uniforms = BatchUniforms([generator])
-        ties = BatchUniforms(generator.spawn(1))
-        state = self._reset(uniforms)
-        start = self._episode_start(state)
-        episodes: list[tuple[float, int, dict[str, float]]] = []
-        score, length = 0.0, 0
-        for _ in range(steps):
-            outcome = self._step(state, self._behave(state, 0.0, ties))
-            score += float(outcome.reward[0])
-            length += 1
-            state = outcome.state
-            if outcome.terminated[0] or outcome.truncated[0]:
-                episodes.append((score, length, start))
-                score, length = 0.0, 0
-                state = self._reset(uniforms)
-                start = self._episode_start(state)
-        extra = {}
-        for key in start:
-            values = [e[2][key] for e in episodes]
-            extra[key] = float(np.mean(values)) if values else math.nan
-        return EvalResult(
-            score=float(np.mean([e[0] for e in episodes])) if episodes else math.nan,
-            steps_per_episode=float(np.mean([e[1] for e in episodes])) if episodes else math.nan,
-            episodes=len(episodes),
-            extra=extra,
-        )
-
-    def save(self, path: str | Path) -> None:
-        """Write everything needed to continue exactly (a pickle; load only files you trust)."""
-        payload = {
-            "format": CHECKPOINT_FORMAT,
-            "learner": self.name,
-            "config": self._config(),
-            "tables": self._arrays(),
-            "runtime": {
-                "env_steps": self.env_steps,
-                "eval_phase": self.eval_phase,
-                "state": self._state,
-                "train": self._train_uniforms,
-                "explore": self._explore,
-                "act": self._act_uniforms,
-            },
-        }
-        atomic_write(path, pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
-
-    @classmethod
-    def load(cls, path: str | Path) -> SmallCoreLearner:
-        """Rebuild a learner written by :meth:`save`; it continues bit for bit."""
-        payload = pickle.loads(Path(path).read_bytes())
-        if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{path} is not a checkpoint of format {CHECKPOINT_FORMAT}")
-        if payload.get("learner") != cls.name:
-            raise ValueError(f"{path} holds a {payload.get('learner')!r} learner, not {cls.name!r}")
-        import warnings
-
-        from baselines.common.training_schedule import CyclicParallelWarning
-
-        with warnings.catch_warnings():  # the warning was given when the run was built
-            warnings.simplefilter("ignore", CyclicParallelWarning)
-            learner = cls(**payload["config"])
-        arrays = learner._arrays()
-        for name, table in payload["tables"].items():
-            arrays[name][...] = table
-        runtime = payload["runtime"]
-        learner.env_steps = runtime["env_steps"]
-        learner.eval_phase = runtime["eval_phase"]
-        learner._state = runtime["state"]
-        learner._train_uniforms = runtime["train"]
-        learner._explore = runtime["explore"]
-        learner._act_uniforms = runtime["act"]
-        return learner
-
-    def _schedule_config(self) -> dict[str, Any]:
-        s = self.schedule
-        return {
-            "schedule": s.kind,
-            "phase_steps": s.phase_steps,
-            "rounds": s.rounds,
-            "groups": [list(g) for g in s.groups],
-            "num_envs": self.num_envs,
-            "eval_seed_base": self.eval_seed_base,
-            "seed": self.seed,
-        }
 
 
 def _epsilon_schedule(initial: float, final: float, anneal_steps: int) -> LinearSchedule:
@@ -305,12 +96,12 @@ def shortest_tour(state: fc.FruitCollectionState) -> np.ndarray:
     return out
 
 
-class FruitCollectionQ(SmallCoreLearner):
+class FruitCollectionQ(BatchedTableLearner):
     """Flat (tabular / linear) or SoC (per fruit, axes) Q-learning on fruit collection.
 
     Args:
         seed, num_envs, schedule, phase_steps, rounds, groups, eval_seed_base: see
-            :class:`SmallCoreLearner` (the fruit collection graphs are independent:
+            :class:`~baselines.tabular.driver.BatchedTableLearner` (the fruit collection graphs are independent:
             parallel is the natural schedule).
         num_fruits, size, max_steps: the game (:class:`FruitCollectionConfig`).
         decomposition: ``"flat"``, ``"per_fruit"`` or ``"axes"`` (one fruit).
@@ -345,16 +136,16 @@ class FruitCollectionQ(SmallCoreLearner):
         groups: list[list[str]] | None = None,
         eval_seed_base: int | None = None,
     ) -> None:
-        self.decomposition = check_choice("decomposition", decomposition, FRUIT_DECOMPOSITIONS)
+        self.decomposition = str(check_choice("decomposition", decomposition, FRUIT_DECOMPOSITIONS))
         self.config = fc.FruitCollectionConfig(size=size, num_fruits=num_fruits, max_steps=max_steps)
         if decomposition == "flat":
-            graph = _flat_graph("fruit_collection/flat")
+            graph = flat_graph("fruit_collection/flat")
         else:
             graph = fruit_collection_spec(decomposition, self.config.num_fruits).graph()
         if decomposition == "axes" and self.config.num_fruits != 1:
             raise ValueError(f"the axes decomposition needs num_fruits=1, got {self.config.num_fruits}")
         super().__init__(seed, num_envs, graph, schedule, phase_steps, rounds, groups, eval_seed_base)
-        self.aggregator = check_choice("aggregator", aggregator, FRUIT_AGGREGATORS)
+        self.aggregator = str(check_choice("aggregator", aggregator, FRUIT_AGGREGATORS))
         self.lr = check_lr("lr", lr)
         self.gamma = check_gamma(gamma)
         self.epsilon_schedule = _epsilon_schedule(epsilon_initial, epsilon_final, epsilon_anneal_steps)
@@ -370,7 +161,6 @@ class FruitCollectionQ(SmallCoreLearner):
             shape = (size, size, fc.AXIS_ACTIONS)
             self._tables = {"horizontal_0": np.zeros(shape), "vertical_0": np.zeros(shape)}
         self._table_of = np.zeros(n, dtype=np.int64) if self.share_tables else np.arange(n, dtype=np.int64)
-        self._start()
 
     # -- the game --------------------------------------------------------------------------
     def _reset(self, uniforms: BatchUniforms) -> fc.FruitCollectionState:
@@ -379,8 +169,10 @@ class FruitCollectionQ(SmallCoreLearner):
     def _reset_rows(self, state: fc.FruitCollectionState, uniforms: BatchUniforms, rows: np.ndarray) -> None:
         fc.reset_rows(self.config, state, uniforms, rows)
 
-    def _step(self, state: fc.FruitCollectionState, actions: np.ndarray) -> fc.FruitCollectionStep:
-        return fc.step(self.config, state, actions[:, 0])
+    def _step(
+        self, state: fc.FruitCollectionState, actions: np.ndarray, uniforms: BatchUniforms
+    ) -> fc.FruitCollectionStep:
+        return fc.step(self.config, state, actions[:, 0])  # deterministic: random only at reset
 
     def _episode_start(self, state: fc.FruitCollectionState) -> dict[str, float]:
         if self.config.num_fruits > 7:
@@ -409,6 +201,9 @@ class FruitCollectionQ(SmallCoreLearner):
 
     def q_tables(self) -> dict[str, np.ndarray]:
         """``w`` (flat), ``q`` (per_fruit) or ``horizontal_0`` / ``vertical_0`` (axes): the live arrays."""
+        return self._tables
+
+    def _arrays(self) -> dict[str, np.ndarray]:
         return self._tables
 
     def _behave(self, state: fc.FruitCollectionState, epsilon: float, uniforms: BatchUniforms) -> np.ndarray:
@@ -509,6 +304,7 @@ class FruitCollectionQ(SmallCoreLearner):
     def _config(self) -> dict[str, Any]:
         s = self.epsilon_schedule
         return {
+            **self._base_config(),
             **self._schedule_config(),
             "num_fruits": self.config.num_fruits,
             "decomposition": self.decomposition,
@@ -530,7 +326,7 @@ class FruitCollectionQ(SmallCoreLearner):
 FALLING_DECOMPOSITIONS = ("flat", "acyclic", "cyclic")
 
 
-class FallingFruitQ(SmallCoreLearner):
+class FallingFruitQ(BatchedTableLearner):
     """Flat or SoC (body + arm) tabular Q-learning on falling fruit, parallel or by coordinate descent.
 
     Tables (``q_tables()``): ``flat``: float64[W*H*W*(2R+1), 9] over (fruit x, fruit y,
@@ -539,7 +335,7 @@ class FallingFruitQ(SmallCoreLearner):
 
     Args:
         seed, num_envs, schedule, phase_steps, rounds, groups, eval_seed_base: see
-            :class:`SmallCoreLearner` (default groups: ``body_0`` then ``arm_0``, the
+            :class:`~baselines.tabular.driver.BatchedTableLearner` (default groups: ``body_0`` then ``arm_0``, the
             graph's learning order).
         decomposition: ``"flat"``, ``"acyclic"`` or ``"cyclic"``.
         width, height, reach: the game (:class:`FallingFruitConfig`).
@@ -572,10 +368,10 @@ class FallingFruitQ(SmallCoreLearner):
         groups: list[list[str]] | None = None,
         eval_seed_base: int | None = None,
     ) -> None:
-        self.decomposition = check_choice("decomposition", decomposition, FALLING_DECOMPOSITIONS)
+        self.decomposition = str(check_choice("decomposition", decomposition, FALLING_DECOMPOSITIONS))
         self.config = ff.FallingFruitConfig(width=width, height=height, reach=reach)
         if decomposition == "flat":
-            graph = _flat_graph("falling_fruit/flat")
+            graph = flat_graph("falling_fruit/flat")
         else:
             graph = falling_fruit_spec(decomposition).graph()
         super().__init__(seed, num_envs, graph, schedule, phase_steps, rounds, groups, eval_seed_base)
@@ -594,7 +390,6 @@ class FallingFruitQ(SmallCoreLearner):
             body_states = body_only if decomposition == "acyclic" else full
             self._tables = {"body_0": np.zeros((body_states, 3)), "arm_0": np.zeros((full, 3))}
         self._visits = {k: np.zeros(v.shape, dtype=np.int64) for k, v in self._tables.items()} if lr_decay else {}
-        self._start()
 
     # -- the game --------------------------------------------------------------------------
     def _reset(self, uniforms: BatchUniforms) -> ff.FallingFruitState:
@@ -603,8 +398,8 @@ class FallingFruitQ(SmallCoreLearner):
     def _reset_rows(self, state: ff.FallingFruitState, uniforms: BatchUniforms, rows: np.ndarray) -> None:
         ff.reset_rows(self.config, state, uniforms, rows)
 
-    def _step(self, state: ff.FallingFruitState, actions: np.ndarray) -> ff.FallingFruitStep:
-        return ff.step(self.config, state, actions[:, 0], actions[:, 1])
+    def _step(self, state: ff.FallingFruitState, actions: np.ndarray, uniforms: BatchUniforms) -> ff.FallingFruitStep:
+        return ff.step(self.config, state, actions[:, 0], actions[:, 1])  # deterministic: random only at reset
 
     # -- values ----------------------------------------------------------------------------
     def state_index(self, state: ff.FallingFruitState, agent: str) -> np.ndarray:
@@ -693,6 +488,7 @@ class FallingFruitQ(SmallCoreLearner):
 
     def _config(self) -> dict[str, Any]:
         return {
+            **self._base_config(),
             **self._schedule_config(),
             "decomposition": self.decomposition,
             "width": self.config.width,

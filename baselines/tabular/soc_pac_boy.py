@@ -31,49 +31,47 @@ stand on one cell; several envs in the same situation), they are applied one aft
 other in (env, agent) order, which :func:`sequential_update` does in closed form, so
 B = 1 is exactly the paper's online Q-learning and a larger B never loses an update.
 
-Seeding: everything flows from ``seed`` through ``np.random.SeedSequence(seed)``: the
-training envs, the exploration stream, the pre-training envs and the ``act`` stream
-are independent children (see :func:`seed_streams`). Evaluation phase k plays on a
-fresh core env seeded ``eval_seed_base + k`` exactly as ``pac_boy_v0.parallel_env()``
-seeds itself in ``reset(seed=eval_seed_base + k)`` (its aggregator's tie stream
-included); ``eval_seed_base`` defaults to ``1_000_000 * (seed + 1)``, shared with
-:mod:`baselines.linear.pac_boy`, so both learners are evaluated on the same games.
-
-The training loop, evaluation and save / load are :class:`baselines.tabular.driver.PacBoyCoreLearner`'s;
-with the numba backend (the default when numba is installed) training and evaluation run
-as the compiled loops of :mod:`baselines.tabular.soc_pac_boy_kernels` instead, with the same
-results bit for bit (tables, games, random streams).
+The training loop, evaluation, seeding and checkpoints are the driver's
+(:class:`baselines.tabular.driver.PacBoyTableLearner`): the streams are the named children
+of ``SeedSequence(seed)`` (:data:`baselines.tabular.driver.STREAMS`: training games,
+exploration, pre-training games and actions, ``act``); evaluation phase k plays a fresh core
+game seeded ``eval_seed_base + k`` exactly as ``pac_boy_v0.parallel_env()`` seeds itself in
+``reset(seed=eval_seed_base + k)`` (its aggregator's tie stream included), the same games
+as :mod:`baselines.linear.pac_boy`'s of the same seed. With the numba backend (the default
+when numba is installed) training and evaluation run as the compiled loops of
+:mod:`baselines.tabular.soc_pac_boy_kernels` instead, with the same results bit for bit
+(tables, games, random streams).
 """
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from baselines.common.atomic import atomic_writer
 from baselines.common.checks import check_epsilon, check_gamma, check_lr
-from baselines.tabular.driver import (
-    PRETRAIN_CHOICES,
-    PacBoyCoreLearner,
-    PacBoyEnvs,
-    atomic_write,
-    sequential_update,
-)
+from baselines.common.training_schedule import PARALLEL
+from baselines.tabular.driver import AutoResetGames, Episode, PacBoyTableLearner
+from baselines.tabular.updates import sequential_update
 from soc_envs.core import pac_boy_maze as maze
-from soc_envs.core._validate import check_choice
+from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.pac_boy import PacBoyState, PacBoyStep
 from soc_envs.core.rng import BatchUniforms
+from soc_envs.envs.pac_boy import FRUIT_AGENTS, GHOST_AGENTS, decomposition_spec
 from soc_envs.kernels import resolve_backend
 
+PRETRAIN_CHOICES = ("ghosts", "fruits", "both")
+_FRUITS, _GHOSTS = frozenset(FRUIT_AGENTS), frozenset(GHOST_AGENTS)
 
-class SoCTabularPacBoy(PacBoyCoreLearner):
+
+class SoCTabularPacBoy(PacBoyTableLearner):
     """SoC tabular Q-learning on Pac-Boy: 75 fruit tables and 1 (shared) or 2 ghost tables.
 
     Args:
         seed, num_envs, max_steps, fruit_probability, eval_seed_base: see
-            :class:`PacBoyCoreLearner`.
+            :class:`~baselines.tabular.driver.PacBoyTableLearner`.
         fruit_lr: fruit agents' learning rate, in (0, 1] (paper: 1).
         ghost_lr: ghost agents' learning rate, in (0, 1] (paper: 0.1).
         gamma: every agent's discount, in [0, 1] (paper: 0.4).
@@ -103,7 +101,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         eval_seed_base: int | None = None,
         backend: str = "auto",
     ) -> None:
-        super().__init__(seed, num_envs, max_steps, fruit_probability, eval_seed_base)
+        super().__init__(seed, num_envs, max_steps, fruit_probability, eval_seed_base, decomposition_spec().graph())
         self.fruit_lr = check_lr("fruit_lr", fruit_lr)
         self.ghost_lr = check_lr("ghost_lr", ghost_lr)
         self.gamma = check_gamma(gamma)
@@ -121,7 +119,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         self.ghost_q = np.zeros((1 if self.share_ghost_table else maze.NUM_GHOSTS, cells, cells, actions))
         self.pretrain_steps = 0
         self._memo: tuple[PacBoyState, np.ndarray, np.ndarray] | None = None
-        self._pretrain: PacBoyEnvs | None = None
+        self._pretrain: AutoResetGames | None = None
         self._pretrain_explore: BatchUniforms | None = None
         # for the numba kernel: (lr, length) -> (1 - lr) ** arange, and its all -1 scratch per table
         self._powers: dict[tuple[float, int], np.ndarray] = {}
@@ -132,8 +130,8 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         """Run ``steps`` training env steps (a multiple of ``num_envs``), learning at every step.
 
         With the numba backend, one compiled call runs them all (the same results as the
-        numpy loop of :class:`PacBoyCoreLearner`, which runs for anything unusual: a
-        subclass that changes acting or learning, replaced tables or streams).
+        driver's numpy loop, which runs for anything unusual: a subclass that changes acting
+        or learning, replaced tables or streams).
         """
         steps = self._check_steps(steps)
         if self.backend != "numba" or not self._train_kernel(steps // self.num_envs):
@@ -165,26 +163,30 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         self.env_steps += batch_steps * b
         return True
 
-    def _play_greedy(self, envs: PacBoyEnvs, ties: BatchUniforms, steps: int) -> list[tuple[float, int, int, int, int]]:
+    def _play_greedy(self, game: AutoResetGames, ties: BatchUniforms, steps: int) -> list[Episode]:
         """The evaluation loop; with the numba backend one compiled call (the same episodes, bit for bit)."""
         if self.backend != "numba":
-            return super()._play_greedy(envs, ties, steps)
+            return super()._play_greedy(game, ties, steps)
         from baselines.tabular import soc_pac_boy_kernels
         from soc_envs.kernels import pac_boy as kernels
         from soc_envs.kernels.streams import stream
 
-        game, tie_stream = stream(envs.uniforms, maze.NUM_FRUITS), stream(ties, 1)
+        game_stream, tie_stream = stream(game.uniforms, maze.NUM_FRUITS), stream(ties, 1)
         rewards = kernels.rewards(self.config)
-        usual = game is not None and tie_stream is not None and rewards is not None
-        if not usual or not self._plain_for_kernel(acting_only=True) or not kernels.plain_state(envs.state, 1):
-            return super()._play_greedy(envs, ties, steps)
+        usual = game_stream is not None and tie_stream is not None and rewards is not None
+        if not usual or not self._plain_for_kernel(acting_only=True) or not kernels.plain_state(game.state, 1):
+            return super()._play_greedy(game, ties, steps)
 
-        state = envs.state  # a fresh game of evaluate()'s own, played in place
+        state = game.state  # a fresh game of evaluate()'s own, played in place
         arrays = (state.pacboy, state.ghosts, state.fruits, state.t)
         tables = (self.fruit_q, self.ghost_q, self.ghost_table_of)
         settings = (float(self.config.fruit_probability), int(self.config.max_steps), rewards)
-        scores, stats = soc_pac_boy_kernels.evaluate_kernel(steps, arrays, *game, *tie_stream, tables, settings)
-        return [(score, *row) for score, row in zip(scores.tolist(), stats.tolist(), strict=True)]
+        scores, stats = soc_pac_boy_kernels.evaluate_kernel(steps, arrays, *game_stream, *tie_stream, tables, settings)
+        names = list(self._episode_start(state))  # the kernel's statistics, in its order
+        return [
+            Episode(score, length, dict(zip(names, row, strict=True)))
+            for score, (length, *row) in zip(scores.tolist(), stats.tolist(), strict=True)
+        ]
 
     def _plain_for_kernel(self, acting_only: bool = False) -> bool:
         """Whether the kernels do what the numpy loops would: our own methods, tables and streams as built.
@@ -192,12 +194,14 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         ``acting_only``: for evaluation (the greedy policy), not training.
         """
         cls = type(self)
-        own = ("q_values", "_q_sum", "_q_one", "_ghost_rows")
+        # the game, the greedy policy and the statistics the kernels reproduce
+        own = ("_reset", "_reset_rows", "_step", "_behave", "_acting_q_values", "q_values", "_q_sum", "_q_one")
+        own += ("_ghost_rows", "_active_fruits", "_episode_start", "_episode_step")
         if not acting_only:
-            own += ("_epsilon", "_train_q_values", "_learn", "_learn_one", "_active_fruits")
+            own += ("_epsilon", "_learning", "_learn", "_update", "_update_one")
         if any(getattr(cls, name) is not getattr(SoCTabularPacBoy, name) for name in own):
             return False
-        if not acting_only and (type(self._train) is not PacBoyEnvs or self._train.config is not self.config):
+        if not acting_only and (type(self._train) is not AutoResetGames or self.schedule.kind != PARALLEL):
             return False
         cells, actions = maze.NUM_CELLS, maze.NUM_ACTIONS
         expected = (
@@ -281,7 +285,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
             self._memo = (state, *_nonzero(state.fruits))
         return self._memo[1], self._memo[2]
 
-    def _train_q_values(self, state: PacBoyState) -> np.ndarray:
+    def _acting_q_values(self, state: PacBoyState) -> np.ndarray:
         return self._q_sum(state, *self._active_fruits(state))
 
     def act(self, observations: dict[str, Any], explore: bool = False) -> dict[str, np.ndarray]:
@@ -317,11 +321,19 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
     def _epsilon(self) -> float:
         return self.epsilon
 
-    def _learn(
-        self, state: PacBoyState, actions: np.ndarray, outcome: PacBoyStep, fruits: bool = True, ghosts: bool = True
-    ) -> None:
+    def _learn(self, state: PacBoyState, actions: np.ndarray, outcome: PacBoyStep, learning: frozenset[str]) -> None:
+        """Update the fruit agents if ``learning`` holds any, the ghost agents likewise.
+
+        Pac-Boy's agents learn in parallel (``learning`` is all of them); :meth:`pretrain`
+        passes one kind or both.
+        """
+        fruits, ghosts = not _FRUITS.isdisjoint(learning), not _GHOSTS.isdisjoint(learning)
+        self._update(state, actions, outcome, fruits, ghosts)
+
+    def _update(self, state: PacBoyState, actions: np.ndarray, outcome: PacBoyStep, fruits: bool, ghosts: bool) -> None:
+        """One batch step of Q-learning of the fruit agents (``fruits``) and the ghost agents (``ghosts``)."""
         if actions.shape[0] == 1:
-            self._learn_one(state, int(actions[0]), outcome, fruits, ghosts)
+            self._update_one(state, int(actions[0]), outcome, fruits, ghosts)
             return
         nxt = outcome.state
         if fruits:
@@ -342,8 +354,8 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
             index = index + actions[:, None]
             sequential_update(self.ghost_q.reshape(-1), index.reshape(-1), target.reshape(-1), self.ghost_lr)
 
-    def _learn_one(self, state: PacBoyState, action: int, outcome: PacBoyStep, fruits: bool, ghosts: bool) -> None:
-        """:meth:`_learn` for B = 1: the same arithmetic, in fewer numpy calls (ghosts on Python floats)."""
+    def _update_one(self, state: PacBoyState, action: int, outcome: PacBoyStep, fruits: bool, ghosts: bool) -> None:
+        """:meth:`_update` for B = 1: the same arithmetic, in fewer numpy calls (ghosts on Python floats)."""
         cells, actions = maze.NUM_CELLS, maze.NUM_ACTIONS
         pac, after_pac = int(state.pacboy[0]), int(outcome.state.pacboy[0])
         terminated = bool(outcome.terminated[0])
@@ -392,22 +404,26 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
         """
         which = check_choice("which", which, PRETRAIN_CHOICES)
         steps = self._check_steps(steps)
-        if self._pretrain is None:
-            self._pretrain = PacBoyEnvs(self.config, self._streams["pretrain"])
-            self._pretrain_explore = BatchUniforms(self._streams["pretrain_explore"])
+        self._start_pretraining()
+        learning = {"ghosts": _GHOSTS, "fruits": _FRUITS, "both": self._everyone}[which]
         uniform = np.full(self.num_envs, maze.NUM_ACTIONS)
         for _ in range(steps // self.num_envs):
             state = self._pretrain.state
             actions = self._pretrain_explore.choice(uniform)
             outcome = self._pretrain.step(actions)
-            self._learn(state, actions, outcome, fruits=which != "ghosts", ghosts=which != "fruits")
+            self._learn(state, actions, outcome, learning)
             self.pretrain_steps += self.num_envs
+
+    def _start_pretraining(self) -> None:
+        """Build the pre-training games and their action stream, once."""
+        if self._pretrain is None:
+            self._pretrain = self._games(self._streams.generators("pretrain", self.num_envs))
+            self._pretrain_explore = BatchUniforms(self._streams.generators("pretrain_explore", self.num_envs))
 
     def save_tables(self, path: str | Path) -> None:
         """Write ``fruit_q`` and ``ghost_q`` to ``path`` (``.npz`` content, written atomically)."""
-        buffer = io.BytesIO()
-        np.savez(buffer, fruit_q=self.fruit_q, ghost_q=self.ghost_q)
-        atomic_write(path, buffer.getvalue())
+        with atomic_writer(path, "wb") as handle:
+            np.savez(handle, fruit_q=self.fruit_q, ghost_q=self.ghost_q)
 
     def load_tables(self, path: str | Path, which: str = "both") -> None:
         """Copy the ``which`` tables ("ghosts", "fruits" or "both") from a :meth:`save_tables` file.
@@ -427,7 +443,7 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
                 raise ValueError(f"{path} holds {ghost_q.shape[0]} ghost tables; this learner shares one")
             self.ghost_q[...] = ghost_q  # broadcasts a shared table to both
 
-    # -- save / load -----------------------------------------------------------------------
+    # -- checkpoints ------------------------------------------------------------------------
     def _config(self) -> dict[str, Any]:
         return {
             **self._base_config(),
@@ -438,26 +454,21 @@ class SoCTabularPacBoy(PacBoyCoreLearner):
             "share_ghost_table": self.share_ghost_table,
         }
 
-    def _tables(self) -> dict[str, np.ndarray]:
+    def _arrays(self) -> dict[str, np.ndarray]:
         return {"fruit_q": self.fruit_q, "ghost_q": self.ghost_q}
 
-    def _set_tables(self, tables: dict[str, np.ndarray]) -> None:
-        self.fruit_q = np.array(tables["fruit_q"], dtype=np.float64, order="C")
-        self.ghost_q = np.array(tables["ghost_q"], dtype=np.float64, order="C")
+    def _extra_state(self) -> dict[str, Any]:
+        pretraining = None
+        if self._pretrain is not None:
+            pretraining = {"games": self._pretrain.state_dict(), "explore": self._pretrain_explore.state_dict()}
+        return {"pretrain_steps": self.pretrain_steps, "pretraining": pretraining}
 
-    def _runtime(self) -> dict[str, Any]:
-        return {
-            **super()._runtime(),
-            "pretrain_steps": self.pretrain_steps,
-            "pretrain": self._pretrain,
-            "pretrain_explore": self._pretrain_explore,
-        }
-
-    def _set_runtime(self, runtime: dict[str, Any]) -> None:
-        super()._set_runtime(runtime)
-        self.pretrain_steps = runtime["pretrain_steps"]
-        self._pretrain = runtime["pretrain"]
-        self._pretrain_explore = runtime["pretrain_explore"]
+    def _load_extra_state(self, extra: dict[str, Any]) -> None:
+        self.pretrain_steps = check_int("pretrain_steps", extra["pretrain_steps"], minimum=0)
+        if extra["pretraining"] is not None:
+            self._start_pretraining()
+            self._pretrain.load_state_dict(extra["pretraining"]["games"])
+            self._pretrain_explore.load_state_dict(extra["pretraining"]["explore"])
 
 
 def _nonzero(fruits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -9,7 +9,7 @@ tested):
    exploration stream);
 2. the game step and the auto-reset of the games that ended (the training stream);
 3. the fruit, then the ghost Q-learning updates of the batch, targets from the tables as
-   they were before the update, applied as :func:`baselines.tabular.driver.sequential_update`
+   they were before the update, applied as :func:`baselines.tabular.updates.sequential_update`
    applies them (:func:`sequential_update` here: its closed form, its lr = 1 shortcut, and
    numpy's pairwise summation inside ``np.add.reduceat``).
 
@@ -142,7 +142,7 @@ def _safe_shortcut(table, index, target, count):
 
 @jit
 def sequential_update(table, index, target, count, lr, distinct, powers, head, link, weights):
-    """:func:`baselines.tabular.driver.sequential_update` of ``index[:count]``, ``target[:count]``.
+    """:func:`baselines.tabular.updates.sequential_update` of ``index[:count]``, ``target[:count]``.
 
     Args:
         table: float64[N], a flat view of the table, updated in place.
@@ -387,7 +387,7 @@ def train_kernel(
 def evaluate_kernel(
     steps, state, game_buffer, game_position, game_generators, tie_buffer, tie_position, tie_generators, tables, game
 ):
-    """``PacBoyCoreLearner._play_greedy`` of this learner on one game (B = 1), state updated in place.
+    """``BatchedTableLearner._play_greedy`` of this learner on one game (B = 1), state updated in place.
 
     Each step: Q_sum, the random-tie argmax (``epsilon_greedy(..., 0.0, ties)``), the game
     step and, when the episode ended, the reset. Scores are the float32 flat rewards added
