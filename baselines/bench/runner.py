@@ -5,20 +5,26 @@ Layout of an output folder::
     DIR/config.json                   resolved configuration, versions, git commit, machine
     DIR/results.csv                   every row of every run (merged after each epoch)
     DIR/runs/<method>/seed_<k>/rows.csv           that run's rows
-    DIR/runs/<method>/seed_<k>/checkpoint_<n>.pkl  the learner after n epochs
+    DIR/runs/<method>/seed_<k>/checkpoint_<n>.ckpt the learner after n epochs (the last two n)
     DIR/runs/<method>/seed_<k>/done                the run finished
 
 After each epoch a run saves ``checkpoint_<n+1>`` (atomically), then rewrites its
-``rows.csv`` with n + 1 rows (atomically), then deletes ``checkpoint_<n>``. A run killed
-at any moment therefore has, for its ``rows.csv`` of n rows, the matching
-``checkpoint_<n>``: resuming loads it and loses at most the epoch in progress. Runs with
-a ``done`` marker are skipped.
+``rows.csv`` with n + 1 rows (atomically), then deletes ``checkpoint_<n-1>``, keeping the
+last two. A run killed at any moment therefore has, for its ``rows.csv`` of n rows, the
+matching ``checkpoint_<n>``: resuming loads it and loses at most the epoch in progress.
+If that checkpoint is unreadable (truncated, corrupted: a
+:class:`~baselines.common.checkpoint.CheckpointError`), the run says so in one line and
+resumes from ``checkpoint_<n-1>``, dropping its last row; with neither, it restarts from
+epoch 0. Checkpoints load without running code from the file
+(:mod:`baselines.common.checkpoint`), so resuming a folder someone shared is safe. Runs
+with a ``done`` marker are skipped.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
 import multiprocessing
+import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -28,7 +34,8 @@ from baselines.bench import results
 from baselines.bench.experiments import EXPERIMENTS, Budget, Experiment, Method
 from baselines.bench.machine import git_commit, machine, versions
 from baselines.bench.registry import TORCH_LEARNERS, build_learner, learner_class
-from baselines.common.learner import run_epochs
+from baselines.common.checkpoint import CheckpointError
+from baselines.common.learner import Learner, run_epochs
 
 BUDGETS = ("smoke", "quick", "paper")
 BACKENDS = ("local", "ray")
@@ -58,7 +65,31 @@ def _method(experiment: Experiment, name: str) -> Method:
 
 
 def _checkpoint(folder: Path, epochs_done: int) -> Path:
-    return folder / f"checkpoint_{epochs_done}.pkl"
+    return folder / f"checkpoint_{epochs_done}.ckpt"
+
+
+def _resume(folder: Path, learner: str, done: int) -> tuple[Learner | None, int]:
+    """The learner of the newest readable checkpoint among the last two, and its epoch count.
+
+    ``done`` is the number of rows the run has written; (None, 0) when neither
+    ``checkpoint_<done>`` nor ``checkpoint_<done - 1>`` can be loaded.
+    """
+    label = folder.relative_to(folder.parent.parent)
+    for epochs in (done, done - 1):
+        path = _checkpoint(folder, epochs)
+        if epochs < 1 or not path.exists():
+            continue
+        try:
+            loaded = learner_class(learner).load(path)
+        except CheckpointError as error:
+            print(f"soc-bench: {error}", file=sys.stderr)
+            continue
+        if epochs < done:
+            print(f"soc-bench: {label} resumes from its checkpoint after epoch {epochs} instead", file=sys.stderr)
+        return loaded, epochs
+    if done:
+        print(f"soc-bench: {label} has no readable checkpoint for its {done} epochs; restarting it", file=sys.stderr)
+    return None, 0
 
 
 def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) -> list[dict[str, Any]]:
@@ -76,11 +107,9 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
         import torch
 
         torch.set_num_threads(1)  # faster than 2 for these small nets on a 2-core machine
-    done = len(rows)
-    if done and _checkpoint(folder, done).exists():
-        learner = learner_class(method.learner).load(_checkpoint(folder, done))
-    else:
-        rows, done = [], 0
+    learner, done = _resume(folder, method.learner, len(rows))
+    rows = rows[:done]
+    if learner is None:
         learner = build_learner(method.learner, method.kwargs, pair.seed, pair.device, budget.pretrain_steps)
     bar = _progress(f"{pair.experiment}/{pair.method}/seed {pair.seed}", budget, done, position, progress)
     for record in run_epochs(learner, budget.epochs - done, budget.train_steps, budget.eval_steps, first_epoch=done):
@@ -89,7 +118,7 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
         learner.save(_checkpoint(folder, record.epoch + 1))
         rows.append(row)
         results.write_csv_atomic(rows_path, rows)
-        _checkpoint(folder, record.epoch).unlink(missing_ok=True)
+        _checkpoint(folder, record.epoch - 1).unlink(missing_ok=True)  # keep the last two
         results.merge_results(out)
         if bar is not None:
             bar.update(1)
