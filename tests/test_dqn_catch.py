@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +13,14 @@ import pytest
 import torch
 from torch import nn
 
-from baselines.common.learner import Learner, run_epochs
+from baselines.common.checkpoint import CheckpointError
+from baselines.common.learner import EvalResult, Learner, run_epochs
+from baselines.common.seeding import SeedStreams, evaluation_generator
+from baselines.dqn import paper_table
 from baselines.dqn.agent import DQNAgent, DQNConfig, ReplayBuffer, Transition
 from baselines.dqn.catch import EVAL_EPSILON, FlatDQNCatch, SoCDQNCatch
-from soc_envs.core.catch import SILENT
+from soc_envs import catch_v0
+from soc_envs.core.catch import SILENT, CatchConfig
 
 torch.set_num_threads(1)
 
@@ -55,6 +61,23 @@ def test_config_defaults_are_the_papers_catch_column():
     assert c.epsilon_schedule()(5_000) == pytest.approx(0.505)
     with pytest.raises(ValueError, match="batch_size"):
         DQNConfig(batch_size=0)
+
+
+def test_the_paper_table_is_written_once():
+    catch, pac_boy = paper_table.CATCH, paper_table.PAC_BOY
+    config = DQNConfig()
+    for field in dataclasses.fields(paper_table.PaperDQNSettings):
+        if hasattr(config, field.name):
+            assert getattr(config, field.name) == getattr(catch, field.name), field.name
+    assert DQNConfig.from_paper(catch) == config
+    pac = DQNConfig.from_paper(pac_boy, device="cuda")
+    assert (pac.buffer_size, pac.train_freq, pac.target_update, pac.gamma) == (100_000, 1, 1_000, 0.9)
+    assert (pac.learning_rate, pac.epsilon_final, pac.epsilon_anneal_steps) == (0.00025, 0.1, 100_000)
+    assert (pac.learning_starts, pac.momentum, pac.device) == (10_000, 0.95, "cuda")
+    assert (catch.popart_beta, pac_boy.popart_beta) == (None, 0.00025)
+    assert paper_table.BY_ENV == {"catch": catch, "pac_boy": pac_boy}
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        catch.gamma = 0.5
 
 
 def test_replay_buffer_is_a_ring_and_samples_from_its_generator():
@@ -146,10 +169,10 @@ def test_save_load_continues_exactly(kind, tmp_path: Path):
     for learner in (uninterrupted, interrupted):
         learner.train(257)  # mid-episode and, at asi=2, mid-interval
         learner.evaluate(50)
-    path = tmp_path / "checkpoint.pkl"
+    path = tmp_path / "checkpoint.ckpt"
     interrupted.save(path)
     del interrupted
-    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.pkl"]  # the temp file was renamed
+    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.ckpt"]  # the temp file was renamed
     resumed = type(uninterrupted).load(path)
     for learner in (uninterrupted, resumed):
         learner.train(300)
@@ -157,8 +180,27 @@ def test_save_load_continues_exactly(kind, tmp_path: Path):
     assert uninterrupted.evaluate(100) == resumed.evaluate(100)
     obs = uninterrupted.env.reset(seed=0)[0]
     assert uninterrupted.act(obs) == resumed.act(obs)
-    with pytest.raises(ValueError, match="checkpoint"):
+    with pytest.raises(CheckpointError, match="checkpoint"):
         (FlatDQNCatch if kind == "soc" else SoCDQNCatch).load(path)
+
+
+@pytest.mark.parametrize("kind", sorted(LEARNERS))
+def test_a_checkpoint_is_json_and_arrays_and_a_bad_one_raises(kind, tmp_path: Path):
+    learner = LEARNERS[kind]()
+    learner.train(60)
+    path = tmp_path / "learner.ckpt"
+    learner.save(path)
+    with zipfile.ZipFile(path) as zf:  # no pickle: a JSON header and .npy arrays
+        names = zf.namelist()
+    assert names[0] == "checkpoint.json" and all(n.endswith(".npy") for n in names[1:])
+    cls = type(learner)
+    data = path.read_bytes()
+    for broken in (data[: len(data) // 2], data[:100], b"not a checkpoint"):
+        path.write_bytes(broken)
+        with pytest.raises(CheckpointError, match="truncated or corrupted"):
+            cls.load(path)
+    with pytest.raises(CheckpointError, match="no such checkpoint"):
+        cls.load(tmp_path / "missing.ckpt")
 
 
 def test_evaluation_never_touches_training_streams():
@@ -171,6 +213,74 @@ def test_evaluation_never_touches_training_streams():
     assert a.agents["high_0"].buffer.state_dict()["arrays"]["rewards"].tolist() == (
         b.agents["high_0"].buffer.state_dict()["arrays"]["rewards"].tolist()
     )
+
+
+# -- the Catch config, the streams and the evaluation ------------------------------------------
+def test_catch_keywords_make_one_config():
+    learner = SoCDQNCatch(seed=0, size=13, comm_reward=0.3, asi=3, config=QUICK)
+    assert learner.catch == CatchConfig(size=13, comm_reward=0.3, asi=3)
+    assert learner.env.config is learner.catch and learner.eval_env.config is learner.catch
+    flat = FlatDQNCatch(seed=0, size=13, max_steps=5, config=QUICK)
+    assert flat.env.config == flat.eval_env.config == CatchConfig(size=13, max_steps=5)
+    with pytest.raises(TypeError, match="unknown Catch parameter.*sise"):
+        SoCDQNCatch(seed=0, sise=13)
+    with pytest.raises(TypeError, match="unknown Catch parameter"):
+        FlatDQNCatch(seed=0, comm_rewrd=0.1)
+
+
+def test_streams_are_named_children_of_the_seed():
+    assert SoCDQNCatch.STREAMS == (
+        "env", "act", "high_0/init", "high_0/explore", "high_0/replay", "low_0/init", "low_0/explore", "low_0/replay"
+    )  # fmt: skip
+    assert FlatDQNCatch.STREAMS == ("env", "act", "flat/init", "flat/explore", "flat/replay")
+    learner = SoCDQNCatch(seed=4, size=13, config=QUICK)
+    streams = SeedStreams(4, SoCDQNCatch.STREAMS)
+    env = catch_v0.parallel_env(size=13)
+    obs, _ = env.reset(seed=streams.int_seed("env"))
+    np.testing.assert_array_equal(obs["high_0"], learner._obs["high_0"])
+    expected = streams.generator("low_0/explore").random(3)
+    np.testing.assert_array_equal(learner.explore_rngs["low_0"].random(3), expected)
+    assert learner.eval_seed_base == FlatDQNCatch(seed=4, size=13).eval_seed_base == 5_000_000
+
+
+def _evaluate_by_hand(learner: SoCDQNCatch, steps: int) -> EvalResult:
+    """The SoC evaluation loop as it was written out before it used evaluate_parallel."""
+    seed = learner.eval_seed_base + learner.eval_phase
+    rng = evaluation_generator(seed)
+    env = catch_v0.parallel_env(config=learner.catch)
+    obs, infos = env.reset(seed=seed)
+    decision, message = infos["high_0"]["decision_step"], env.config.initial_message
+    scores, lengths, score, length, speaking = [], [], 0.0, 0, 0
+    for _ in range(steps):
+        if decision:
+            message = int(learner.high.act(obs["high_0"][None], EVAL_EPSILON, rng)[0])
+        action = int(learner.low.act(obs["low_0"][None], EVAL_EPSILON, rng)[0])
+        obs, _, _, _, infos = env.step({"high_0": message, "low_0": action})
+        speaking += infos["low_0"]["message"] != SILENT
+        score += infos["low_0"]["flat_reward"]
+        length += 1
+        decision = infos["high_0"]["decision_step"]
+        if not env.agents:
+            scores.append(score)
+            lengths.append(length)
+            score, length = 0.0, 0
+            obs, infos = env.reset()
+            decision = infos["high_0"]["decision_step"]
+    return EvalResult(
+        score=float(np.mean(scores)),
+        steps_per_episode=float(np.mean(lengths)),
+        episodes=len(scores),
+        extra={"comm_prob": speaking / steps},
+    )
+
+
+@pytest.mark.parametrize(("asi", "comm_penalty"), [(2, None), (1, 0.05), (3, 0.01)])
+def test_soc_evaluation_is_the_common_loop_with_the_same_results(asi, comm_penalty):
+    learner = SoCDQNCatch(seed=1, size=13, asi=asi, comm_penalty=comm_penalty, config=QUICK)
+    learner.train(200)
+    for _ in range(2):
+        expected = _evaluate_by_hand(learner, 150)
+        assert learner.evaluate(150) == expected
 
 
 # -- what the SoC agents learn from ------------------------------------------------------------
@@ -334,8 +444,8 @@ def test_coordinate_descent_freezes_the_agent_whose_turn_it_is_not(tmp_path: Pat
     # the schedule is part of the checkpoint: a reload continues exactly
     twin = SoCDQNCatch(**kwargs)
     twin.train(90)
-    twin.save(tmp_path / "soc.pkl")
-    resumed = SoCDQNCatch.load(tmp_path / "soc.pkl")
+    twin.save(tmp_path / "soc.ckpt")
+    resumed = SoCDQNCatch.load(tmp_path / "soc.ckpt")
     resumed.train(80)
     assert resumed.schedule == learner.schedule
     _assert_same_state(resumed, learner)

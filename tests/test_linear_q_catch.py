@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import json
-import pickle
 import subprocess
 import sys
 
@@ -12,6 +11,7 @@ import numpy as np
 import pytest
 
 from baselines.bench.registry import build_learner
+from baselines.common.checkpoint import CheckpointError
 from baselines.common.evaluation import evaluate_flat
 from baselines.common.learner import run_epochs
 from baselines.linear.catch import LinearQCatch
@@ -84,13 +84,13 @@ def test_save_load_continues_bit_for_bit(tmp_path):
     first = LinearQCatch(**kwargs)
     first.train(1011)
     first.evaluate(300)
-    first.save(tmp_path / "linear.pkl")
-    resumed = LinearQCatch.load(tmp_path / "linear.pkl")
+    first.save(tmp_path / "linear.ckpt")
+    resumed = LinearQCatch.load(tmp_path / "linear.ckpt")
     resumed.train(1500)
     assert resumed.evaluate(500) == expected
     assert np.array_equal(resumed.weights, straight.weights)
     assert (resumed.env_steps, resumed.eval_phase) == (2511, 2)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["linear.pkl"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["linear.ckpt"]
 
 
 def test_improves_over_a_random_policy_on_catch_24():
@@ -147,6 +147,23 @@ def test_bad_calls_raise(tmp_path):
         learner.train(-1)
     with pytest.raises(ValueError):
         learner.evaluate(0)
-    (tmp_path / "other.pkl").write_bytes(pickle.dumps({"format": "nope"}))
-    with pytest.raises(ValueError, match="checkpoint"):
-        LinearQCatch.load(tmp_path / "other.pkl")
+    (tmp_path / "other.ckpt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="truncated or corrupted"):
+        LinearQCatch.load(tmp_path / "other.ckpt")
+    learner.save(tmp_path / "linear.ckpt")
+    data = (tmp_path / "linear.ckpt").read_bytes()
+    (tmp_path / "linear.ckpt").write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="truncated or corrupted"):
+        LinearQCatch.load(tmp_path / "linear.ckpt")
+    build_learner("soc_dqn", {"size": 13}, seed=0).save(tmp_path / "soc.ckpt")
+    with pytest.raises(CheckpointError, match="'soc_dqn' checkpoint, not 'linear_catch'"):
+        LinearQCatch.load(tmp_path / "soc.ckpt")
+
+
+def test_catch_keywords_and_streams():
+    learner = LinearQCatch(seed=3, size=13, bbox=5)
+    assert learner.catch.size == 13 and learner.env.config is learner.catch and learner.bbox == 5
+    assert learner.weights.shape == (13 * 13 + 5 * 5, 3)
+    assert LinearQCatch.STREAMS == ("env", "explore", "act") and learner.eval_seed_base == 4_000_000
+    with pytest.raises(TypeError, match="unknown Catch parameter"):
+        LinearQCatch(seed=0, lr_=0.1)

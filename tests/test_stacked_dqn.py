@@ -10,6 +10,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from baselines.common.checkpoint import CheckpointError
 from baselines.dqn.agent import DQNConfig
 from baselines.dqn.catch import FlatDQNCatch
 from baselines.dqn.networks import PaperQNetwork
@@ -123,7 +124,7 @@ def test_multiseed_save_load_continues_exactly(tmp_path: Path):
     for learner in (uninterrupted, interrupted):
         learner.train(257)
         learner.evaluate(50)
-    path = tmp_path / "seeds.pkl"
+    path = tmp_path / "seeds.ckpt"
     interrupted.save(path)
     resumed = FlatDQNCatchSeeds.load(path)
     for learner in (uninterrupted, resumed):
@@ -136,8 +137,20 @@ def test_multiseed_save_load_continues_exactly(tmp_path: Path):
     obs = uninterrupted.envs[0].reset(seed=0)[0]
     np.testing.assert_array_equal(uninterrupted.act(obs), resumed.act(obs))
     assert uninterrupted.act(obs, explore=True).shape == (2,)
-    with pytest.raises(ValueError, match="checkpoint"):
+    with pytest.raises(CheckpointError, match="'flat_dqn_seeds' checkpoint, not 'flat_dqn'"):
         FlatDQNCatch.load(path)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="truncated or corrupted"):
+        FlatDQNCatchSeeds.load(path)
+
+
+def test_seed_s_of_a_stack_has_flat_dqns_streams_and_evaluation_seeds():
+    learner, flat = _learners(5, 2), FlatDQNCatch(size=24, seed=6, config=QUICK)
+    np.testing.assert_array_equal(learner._obs[1], flat._obs)
+    assert learner.eval_seed_bases == [6_000_000, 7_000_000] and flat.eval_seed_base == 7_000_000
+    assert learner.explore_rngs[1].bit_generator.state == flat.explore_rngs["flat"].bit_generator.state
+    assert learner.envs[0].config == learner.catch and learner.catch.size == 24
 
 
 def test_multiseed_bad_input():

@@ -30,6 +30,10 @@ def _summary(scores: list[float], lengths: list[int], fruits: list[int] | None) 
     )
 
 
+def _ignore(infos: dict) -> None:
+    """The default ``on_infos``: nothing to watch."""
+
+
 def evaluate_flat(env: gym.Env, policy: Callable[[Any], int], steps: int, seed: int) -> EvalResult:
     """Run ``steps`` steps of ``policy`` (obs -> action) on a flat Gymnasium env."""
     obs, _ = env.reset(seed=seed)
@@ -49,15 +53,25 @@ def evaluate_flat(env: gym.Env, policy: Callable[[Any], int], steps: int, seed: 
 
 
 def evaluate_parallel(
-    env: ParallelEnv, policy: Callable[[dict], dict], steps: int, seed: int, count_fruits: bool = False
+    env: ParallelEnv,
+    policy: Callable[[dict], dict],
+    steps: int,
+    seed: int,
+    count_fruits: bool = False,
+    on_infos: Callable[[dict], None] | None = None,
 ) -> EvalResult:
     """Run ``steps`` steps of ``policy`` (live agents' observations -> actions dict) on a parallel env.
 
     The flat score is summed from the agents' ``flat_reward`` info. With ``count_fruits``
     (Pac-Boy) the result's ``upper_bound`` is the mean number of fruit agents at the start
-    of the completed episodes.
+    of the completed episodes. ``on_infos``, if given, is called with the infos dict of
+    every reset and every step, before the policy sees the observations that came with
+    them (Catch's SoC learner follows the high agent's decision steps and counts messages
+    there).
     """
-    observations, _ = env.reset(seed=seed)
+    watch = on_infos if on_infos is not None else _ignore
+    observations, infos = env.reset(seed=seed)
+    watch(infos)
     scores: list[float] = []
     lengths: list[int] = []
     fruits: list[int] = []
@@ -67,6 +81,7 @@ def evaluate_parallel(
         # the policy sees only the live agents (finished agents' last observations are dropped)
         live = {agent: observations[agent] for agent in env.agents}
         observations, _, _, _, infos = env.step(policy(live))
+        watch(infos)
         score += next(iter(infos.values()))["flat_reward"]
         length += 1
         if not env.agents:
@@ -74,6 +89,7 @@ def evaluate_parallel(
             lengths.append(length)
             fruits.append(start_fruits)
             score, length = 0.0, 0
-            observations, _ = env.reset()
+            observations, infos = env.reset()
+            watch(infos)
             start_fruits = sum(a.startswith("fruit_") for a in env.agents)
     return _summary(scores, lengths, fruits if count_fruits else None)

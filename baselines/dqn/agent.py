@@ -22,7 +22,7 @@ per-step agent, decisions for the SMDP high agent.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -31,43 +31,45 @@ import torch.nn.functional as F
 from torch import nn
 
 from baselines.common.exploration import LinearSchedule
+from baselines.dqn.paper_table import CATCH, PaperDQNSettings
 
 
 @dataclass(frozen=True)
 class DQNConfig:
-    """DQN hyper-parameters; the defaults are the paper's Catch column (SoC agents and flat DQN)."""
+    """DQN hyper-parameters; the defaults are the paper's Catch column (SoC agents and flat DQN).
 
-    buffer_size: int = 10_000
-    """Replay memory, in transitions (paper: 10000)."""
-    batch_size: int = 32
-    """Minibatch size (paper: 32)."""
-    train_freq: int = 4
-    """One gradient step every ``train_freq`` transitions observed (paper's learning frequency: 4)."""
-    target_update: int = 100
+    Each default is read from :data:`baselines.dqn.paper_table.CATCH`, where the paper's value
+    and our decisions are documented; :meth:`from_paper` builds another column.
+    """
+
+    buffer_size: int = CATCH.buffer_size
+    """Replay memory, in transitions."""
+    batch_size: int = CATCH.batch_size
+    """Minibatch size."""
+    train_freq: int = CATCH.train_freq
+    """One gradient step every ``train_freq`` transitions observed (the paper's learning frequency)."""
+    target_update: int = CATCH.target_update
     """Copy the online network into the target network every ``target_update`` transitions
-    observed (paper: 100; counted in steps like SB3's ``target_update_interval``, not in updates)."""
-    gamma: float = 0.99
-    """Discount of a flat agent (paper: 0.99). The SoC learner takes each agent's discount
-    from the env's ``metadata["discounts"]`` instead."""
-    learning_rate: float = 1e-3
-    """RMSprop step size (paper: 0.001)."""
-    momentum: float = 0.95
-    """RMSprop momentum (paper: 0.95, "as in DQN"), torch's ``momentum`` argument."""
-    rms_alpha: float = 0.95
-    """RMSprop decay of the mean squared gradient (not in the paper's table; **decided**: 0.95,
-    DQN's "squared gradient momentum")."""
-    rms_eps: float = 0.01
-    """RMSprop term added to the root mean square (not in the paper's table; **decided**: 0.01,
-    DQN's "min squared gradient"; torch adds it outside the square root)."""
-    epsilon_initial: float = 1.0
-    """Exploration at the first transition (paper: 1)."""
-    epsilon_final: float = 0.01
-    """Exploration after annealing (paper: 0.01)."""
-    epsilon_anneal_steps: int = 10_000
-    """Transitions over which epsilon falls linearly (paper: 10000)."""
-    learning_starts: int = 1_000
-    """No gradient step before this many transitions are stored (the paper is silent;
-    **decided**: 1000, a tenth of the replay memory, as DQN's 50k start was a twentieth of its 1M)."""
+    observed (counted in steps like SB3's ``target_update_interval``, not in updates)."""
+    gamma: float = CATCH.gamma
+    """Discount of a flat agent. The SoC learner takes each agent's discount from the env's
+    ``metadata["discounts"]`` instead."""
+    learning_rate: float = CATCH.learning_rate
+    """RMSprop step size."""
+    momentum: float = CATCH.momentum
+    """torch RMSprop's ``momentum`` (the current reading of the table's 0.95, see the paper table)."""
+    rms_alpha: float = CATCH.rms_alpha
+    """RMSprop decay of the mean squared gradient (**decided**, see the paper table)."""
+    rms_eps: float = CATCH.rms_eps
+    """RMSprop term added to the root mean square (**decided**, see the paper table)."""
+    epsilon_initial: float = CATCH.epsilon_initial
+    """Exploration at the first transition."""
+    epsilon_final: float = CATCH.epsilon_final
+    """Exploration after annealing."""
+    epsilon_anneal_steps: int = CATCH.epsilon_anneal_steps
+    """Transitions over which epsilon falls linearly."""
+    learning_starts: int = CATCH.learning_starts
+    """No gradient step before this many transitions are stored (**decided**, see the paper table)."""
     huber_delta: float = 1.0
     """The Huber loss is quadratic within ``huber_delta`` of the target, linear outside
     (DQN's error clipping)."""
@@ -82,6 +84,13 @@ class DQNConfig:
             raise ValueError("learning_starts and epsilon_anneal_steps must be >= 0")
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
+
+    @classmethod
+    def from_paper(cls, column: PaperDQNSettings, **overrides: Any) -> DQNConfig:
+        """The config of one column of :mod:`baselines.dqn.paper_table` (e.g. ``PAC_BOY``), with ``overrides``."""
+        names = {f.name for f in fields(cls)}
+        values = {f.name: getattr(column, f.name) for f in fields(column) if f.name in names}
+        return cls(**{**values, **overrides})
 
     def epsilon_schedule(self) -> LinearSchedule:
         """Training epsilon as a function of the agent's transitions observed."""

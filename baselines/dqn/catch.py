@@ -22,26 +22,42 @@ which observations, rewards and discounts they hand it.
 - :class:`FlatDQNCatch` (``flat_dqn``) drives the flat Gymnasium view (the screen, the flat
   reward) with one agent on :class:`~baselines.dqn.networks.PaperQNetwork` and ``config.gamma``.
 
+**Catch parameters** are the fields of :class:`soc_envs.core.catch.CatchConfig` (``size``,
+``asi``, ``comm_reward``, ``comm_penalty``, ``bbox``, ``high_gamma``, ``low_gamma``,
+``max_steps``), taken as keywords (``SoCDQNCatch(seed=0, size=24, comm_reward=0.1)``) and
+turned into one ``CatchConfig`` (``learner.catch``) that both the training and the
+evaluation env are built from; an unknown keyword raises ``TypeError``. The flat learner's
+screen uses ``size`` and ``max_steps`` only.
+
 **Evaluation** plays ``steps`` steps with epsilon 0.05 (:data:`EVAL_EPSILON`: the paper's
-table gives no evaluation epsilon; 0.05 is our choice, DQN's) on an evaluation env of its
-own, reset with seed ``eval_seed_base + phase`` for the ``phase``-th evaluation, and an
-exploration generator seeded from the same pair; so evaluating never touches a training
-stream and an evaluation is a pure function of the weights and the phase. SoC's
-``EvalResult.extra["comm_prob"]`` is the fraction of evaluation steps whose current message
-(the one the low agent sees next) is not silent: 1.0 without ``comm_penalty``.
+table gives no evaluation epsilon; 0.05 is our choice, DQN's) through
+:func:`baselines.common.evaluation.evaluate_parallel` (SoC) or ``evaluate_flat`` (flat), on
+an evaluation env of its own reset with :func:`~baselines.common.seeding.evaluation_seed`
+for the ``phase``-th evaluation (base :func:`~baselines.common.seeding.default_eval_seed_base`,
+``1_000_000 * (seed + 1)``, the same for every learner of the suite), with the exploration
+generator :func:`~baselines.common.seeding.evaluation_generator` of that env seed; so
+evaluating never touches a training stream and an evaluation is a pure function of the
+weights and the phase. SoC's ``EvalResult.extra["comm_prob"]`` is the fraction of evaluation
+steps whose current message (the one the low agent sees next) is not silent: 1.0 without
+``comm_penalty``.
 
-**Seeding.** Every stream is derived from ``seed`` with ``np.random.SeedSequence([seed,
-agent, stream])``: the training env's reset seed, the evaluation seed base, and per agent an
-exploration generator, a replay-sampling generator and the torch seed of its network's
-initialisation. Torch draws random numbers only there, under ``torch.random.fork_rng`` and
-``torch.manual_seed``, so building a learner never moves torch's global generator and
-there is no torch generator state to save afterwards.
+**Seeding** (:class:`baselines.common.seeding.SeedStreams`): every stream is a named child
+of ``SeedSequence(seed)``, the names in the class's ``STREAMS``: ``env`` (the training env's
+reset seed), ``act`` (:meth:`act` with ``explore``), and per agent ``<agent>/init`` (the torch
+seed of its network's initialisation), ``<agent>/explore`` (its training epsilon-greedy
+draws) and ``<agent>/replay`` (its minibatches); the agents are ``high_0`` and ``low_0``
+(SoC) or ``flat``. Torch draws random numbers only at initialisation, under
+``torch.random.fork_rng`` and ``torch.manual_seed``, so building a learner never moves
+torch's global generator and there is no torch generator state to save afterwards.
 
-**Checkpoints.** :meth:`save` writes one pickle (temp file, then ``os.replace``) holding the
-constructor arguments, every agent's networks, optimizer state, replay buffer and counters,
-every numpy generator state, the training env (pickled whole: its core state and its random
-streams), the loop's pending state and the evaluation phase. Training after :meth:`load`
-equals uninterrupted training bit for bit on the CPU. Load only files you trust (pickle).
+**Checkpoints** (:meth:`save`, :func:`baselines.common.checkpoint.save_checkpoint`: JSON and
+``.npy`` arrays in a zip, written atomically; loading runs no code from the file) hold the
+constructor arguments (the Catch config and the DQN configs as plain fields), every agent's
+networks, optimizer state, replay buffer and counters, every generator state, the training
+env's :meth:`~soc_envs.envs.base.SoCParallelEnv.state_dict`, the loop's pending state and
+the evaluation phase. Training after :meth:`load` equals uninterrupted training bit for bit
+on the CPU. A missing, truncated or corrupted file, or another learner's checkpoint, raises
+:class:`~baselines.common.checkpoint.CheckpointError`.
 
 Use ``torch.set_num_threads(1)`` on small CPUs: two threads are no faster for these
 networks (``docs/learners_dqn.md``).
@@ -50,8 +66,6 @@ networks (``docs/learners_dqn.md``).
 from __future__ import annotations
 
 import dataclasses
-import math
-import pickle
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -60,79 +74,85 @@ import numpy as np
 import torch
 from torch import nn
 
-from baselines.common.atomic import atomic_writer
-from baselines.common.evaluation import evaluate_flat
+from baselines.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from baselines.common.evaluation import evaluate_flat, evaluate_parallel
 from baselines.common.learner import EvalResult, Learner
+from baselines.common.seeding import SeedStreams, default_eval_seed_base, evaluation_generator, evaluation_seed
 from baselines.common.training_schedule import PARALLEL, make_schedule
 from baselines.dqn.agent import DQNAgent, DQNConfig, Transition
 from baselines.dqn.networks import LowAgentNetwork, PaperQNetwork
 from soc_envs import catch_v0
-from soc_envs.core.catch import SILENT
+from soc_envs.core._validate import check_int
+from soc_envs.core.catch import SILENT, CatchConfig
+from soc_envs.envs.catch import catch_config
 from soc_envs.envs.flat import CatchFlatEnv
 
 EVAL_EPSILON = 0.05
 """Exploration of the evaluation policy (not in the paper's table; DQN's 0.05)."""
-HIGH, LOW = "high_0", "low_0"
-_FORMAT = "baselines.dqn.catch/1"
-# SeedSequence([seed, agent, stream]): agent 0 is the learner itself (env, evaluation)
-_ENV, _EVAL, _EXPLORE, _REPLAY, _INIT, _ACT = range(6)
+HIGH, LOW, FLAT = "high_0", "low_0", "flat"
 
 
-def _seed_sequence(seed: int, agent: int, stream: int) -> np.random.SeedSequence:
-    return np.random.SeedSequence([seed, agent, stream])
+def agent_streams(*agents: str) -> tuple[str, ...]:
+    """The learner's streams ``env`` and ``act``, then ``<agent>/init``, ``/explore``, ``/replay`` per agent."""
+    return ("env", "act", *(f"{agent}/{part}" for agent in agents for part in ("init", "explore", "replay")))
 
 
-def _int_seed(seed: int, agent: int, stream: int) -> int:
-    return int(_seed_sequence(seed, agent, stream).generate_state(1)[0])
-
-
-def _generator(seed: int, agent: int, stream: int) -> np.random.Generator:
-    return np.random.Generator(np.random.PCG64(_seed_sequence(seed, agent, stream)))
-
-
-def _seeded(build: Callable[[], nn.Module], seed: int) -> nn.Module:
+def seeded(build: Callable[[], nn.Module], seed: int) -> nn.Module:
     """``build()`` with torch's CPU generator seeded by ``seed``, leaving the global generator as it was."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         return build()
 
 
-class _CatchDQNLearner(Learner):
-    """What both Catch DQN learners share: agents, streams, evaluation bookkeeping, checkpoints.
+def dqn_config(config: DQNConfig | None, device: str | None) -> DQNConfig:
+    """``config`` (default: the paper's Catch column) on ``device`` if given."""
+    config = DQNConfig() if config is None else config
+    return config if device is None else dataclasses.replace(config, device=device)
 
-    Subclasses build ``self.agents`` (name -> :class:`DQNAgent`) and the envs, and keep the
-    constructor arguments in ``self._kwargs`` (to rebuild themselves in :meth:`load`).
+
+def plain_config(config: DQNConfig | None) -> dict[str, Any] | None:
+    """A DQNConfig as its fields (None stays None): what a checkpoint stores."""
+    return None if config is None else dataclasses.asdict(config)
+
+
+class _CatchDQNLearner(Learner):
+    """What both Catch DQN learners share: the Catch config, streams, agents, evaluation, checkpoints.
+
+    Subclasses declare ``STREAMS``, build ``self.agents`` (name -> :class:`DQNAgent`) with
+    :meth:`_add_agent` and the envs from ``self.catch``, and keep their other constructor
+    arguments, as plain data, in ``self._kwargs`` (to rebuild themselves in :meth:`load`).
     """
 
-    def __init__(self, seed: int) -> None:
+    STREAMS: tuple[str, ...] = ()
+    _CONFIGS: tuple[str, ...] = ("config",)
+    """Constructor arguments that are DQNConfigs (stored as their fields)."""
+
+    def __init__(self, seed: int, catch: dict[str, Any]) -> None:
         super().__init__(seed)
+        self.streams = SeedStreams(self.seed, self.STREAMS)
+        self.catch: CatchConfig = catch_config(**catch)
+        """The one Catch config of the training and the evaluation env."""
         self.agents: dict[str, DQNAgent] = {}
         self.explore_rngs: dict[str, np.random.Generator] = {}
-        self.eval_seed_base = _int_seed(self.seed, 0, _EVAL) % 2**31  # + phase stays a valid seed
+        self.eval_seed_base = default_eval_seed_base(self.seed)
         self.eval_phase = 0
-        self._act_rng = _generator(self.seed, 0, _ACT)  # act(explore=True) only
-        self._kwargs: dict[str, Any] = {}
+        self._act_rng = self.streams.generator("act")  # act(explore=True) only
+        self._kwargs: dict[str, Any] = {"seed": self.seed}
 
     def _add_agent(
-        self,
-        name: str,
-        index: int,
-        build: Callable[[], nn.Module],
-        num_actions: int,
-        obs_shape: tuple[int, ...],
-        config: DQNConfig,
+        self, name: str, build: Callable[[], nn.Module], num_actions: int, obs_shape: tuple[int, ...], config: DQNConfig
     ) -> DQNAgent:
-        network = _seeded(build, _int_seed(self.seed, index, _INIT))
-        agent = DQNAgent(network, num_actions, obs_shape, config, _generator(self.seed, index, _REPLAY))
+        network = seeded(build, self.streams.int_seed(f"{name}/init"))
+        agent = DQNAgent(network, num_actions, obs_shape, config, self.streams.generator(f"{name}/replay"))
         self.agents[name] = agent
-        self.explore_rngs[name] = _generator(self.seed, index, _EXPLORE)
+        self.explore_rngs[name] = self.streams.generator(f"{name}/explore")
         return agent
 
     def _next_eval_streams(self) -> tuple[int, np.random.Generator]:
         """(env seed, exploration generator) of the next evaluation phase."""
-        env_seed = self.eval_seed_base + self.eval_phase
+        env_seed = evaluation_seed(self.eval_seed_base, self.eval_phase)
         self.eval_phase += 1
-        return env_seed, np.random.default_rng([env_seed, 1])  # not the env's own SeedSequence(env_seed)
+        return env_seed, evaluation_generator(env_seed)
 
     # -- checkpoints -------------------------------------------------------------------------
     def _loop_state(self) -> dict[str, Any]:
@@ -142,11 +162,10 @@ class _CatchDQNLearner(Learner):
         raise NotImplementedError
 
     def save(self, path: str | Path) -> None:
-        """Write everything needed to continue training exactly (atomically: temp file + ``os.replace``)."""
-        checkpoint = {
-            "format": _FORMAT,
-            "learner": self.name,
-            "kwargs": self._kwargs,
+        """Write everything needed to continue training exactly (one checkpoint file, written atomically)."""
+        kwargs = {**self._kwargs, **{k: plain_config(self._kwargs[k]) for k in self._CONFIGS}}
+        state = {
+            "kwargs": {**kwargs, **dataclasses.asdict(self.catch)},
             "env_steps": self.env_steps,
             "eval_phase": self.eval_phase,
             "agents": {name: agent.state_dict() for name, agent in self.agents.items()},
@@ -154,48 +173,41 @@ class _CatchDQNLearner(Learner):
             "act_rng": self._act_rng.bit_generator.state,
             "loop": self._loop_state(),
         }
-        with atomic_writer(path, "wb") as handle:
-            pickle.dump(checkpoint, handle, protocol=pickle.HIGHEST_PROTOCOL)
+        save_checkpoint(path, self.name, state)
 
     @classmethod
     def load(cls, path: str | Path, device: str | None = None) -> _CatchDQNLearner:
-        """Rebuild a learner written by :meth:`save` (optionally on another ``device``)."""
-        with open(path, "rb") as f:
-            checkpoint = pickle.load(f)  # noqa: S301 - our own checkpoint format
-        if checkpoint.get("format") != _FORMAT or checkpoint.get("learner") != cls.name:
-            raise ValueError(f"{path} is not a {cls.name} checkpoint ({checkpoint.get('learner')!r})")
-        kwargs = dict(checkpoint["kwargs"])
-        if device is not None:
-            kwargs["device"] = device
-        learner = cls(**kwargs)
-        learner.env_steps = checkpoint["env_steps"]
-        learner.eval_phase = checkpoint["eval_phase"]
-        for name, agent in learner.agents.items():
-            agent.load_state_dict(checkpoint["agents"][name])
-            learner.explore_rngs[name].bit_generator.state = checkpoint["explore_rngs"][name]
-        learner._act_rng.bit_generator.state = checkpoint["act_rng"]
-        learner._set_loop_state(checkpoint["loop"])
+        """Rebuild a learner written by :meth:`save` (optionally on another ``device``).
+
+        Raises:
+            CheckpointError: the file is missing, truncated, corrupted or another learner's.
+        """
+        state = load_checkpoint(path, cls.name)
+        try:
+            kwargs = dict(state["kwargs"])
+            for key in cls._CONFIGS:
+                kwargs[key] = None if kwargs[key] is None else DQNConfig(**kwargs[key])
+            if device is not None:
+                kwargs["device"] = device
+            learner = cls(**kwargs)
+            learner.env_steps, learner.eval_phase = int(state["env_steps"]), int(state["eval_phase"])
+            for name, agent in learner.agents.items():
+                agent.load_state_dict(state["agents"][name])
+                learner.explore_rngs[name].bit_generator.state = state["explore_rngs"][name]
+            learner._act_rng.bit_generator.state = state["act_rng"]
+            learner._set_loop_state(state["loop"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as error:  # RuntimeError: torch's shape checks
+            raise CheckpointError(
+                f"{path}: not a valid {cls.name} checkpoint ({type(error).__name__}: {error})"
+            ) from None
         return learner
-
-
-def _with_device(config: DQNConfig | None, device: str | None) -> DQNConfig:
-    config = DQNConfig() if config is None else config
-    return config if device is None else dataclasses.replace(config, device=device)
 
 
 class SoCDQNCatch(_CatchDQNLearner):
     """The paper's SoC model on Catch: a high (SMDP, messages) and a low (paddle) DQN agent.
 
     Args:
-        size: N, the screen side.
-        asi: the high agent's action-selection interval, in steps.
-        comm_reward: the low agent's bonus for following the message.
-        comm_penalty: None, or the high agent's cost per non-silent message (adds the
-            silent message; the paper's experiment uses ``asi=1``).
-        bbox: side of the low agent's box (None: the paper's 15).
-        high_gamma: the high agent's discount (env ``metadata["discounts"]["high_0"]``).
-        low_gamma: the low agent's discount (``metadata["discounts"]["low_0"]``).
-        seed: the root of every random stream.
+        seed: the root of every random stream (:data:`STREAMS`).
         config: DQN hyper-parameters of the high agent (and of the low agent when
             ``low_config`` is None); its ``gamma`` is not used (the env's discounts are).
         low_config: the low agent's, if different.
@@ -208,19 +220,18 @@ class SoCDQNCatch(_CatchDQNLearner):
             stores no transitions, so its replay memory, clock and epsilon stand still.
         phase_steps, rounds: of coordinate descent (see
             :func:`baselines.common.training_schedule.make_schedule`).
+        **catch: the Catch parameters, fields of :class:`~soc_envs.core.catch.CatchConfig`
+            (``size``, ``asi``, ``comm_reward``, ``comm_penalty``, ...; not given: its
+            defaults, the paper's). ``high_gamma`` and ``low_gamma`` are the agents'
+            discounts (the env's ``metadata["discounts"]``).
     """
 
     name = "soc_dqn"
+    STREAMS = agent_streams(HIGH, LOW)
+    _CONFIGS = ("config", "low_config")
 
     def __init__(
         self,
-        size: int = 24,
-        asi: int = 2,
-        comm_reward: float = 0.1,
-        comm_penalty: float | None = None,
-        bbox: int | None = None,
-        high_gamma: float = 0.99,
-        low_gamma: float = 0.65,
         seed: int = 0,
         config: DQNConfig | None = None,
         low_config: DQNConfig | None = None,
@@ -228,52 +239,43 @@ class SoCDQNCatch(_CatchDQNLearner):
         schedule: str = PARALLEL,
         phase_steps: int = 10_000,
         rounds: int | None = None,
+        **catch: Any,
     ) -> None:
-        super().__init__(seed)
-        env_kwargs = dict(
-            size=size,
-            asi=asi,
-            comm_reward=comm_reward,
-            comm_penalty=comm_penalty,
-            bbox=bbox,
-            high_gamma=high_gamma,
-            low_gamma=low_gamma,
+        super().__init__(seed, catch)
+        self._kwargs.update(
+            config=config,
+            low_config=low_config,
+            device=device,
+            schedule=schedule,
+            phase_steps=phase_steps,
+            rounds=rounds,
         )
-        self._kwargs = {
-            **env_kwargs,
-            "seed": seed,
-            "config": config,
-            "low_config": low_config,
-            "device": device,
-            "schedule": schedule,
-            "phase_steps": phase_steps,
-            "rounds": rounds,
-        }
-        self.env = catch_v0.parallel_env(**env_kwargs)
-        self.eval_env = catch_v0.parallel_env(**env_kwargs)
+        self.env = catch_v0.parallel_env(config=self.catch)
+        self.eval_env = catch_v0.parallel_env(config=self.catch)
         self.schedule = make_schedule(schedule, self.env.dependency_graph(), None, phase_steps, rounds)
         discounts = self.env.metadata["discounts"]
         self.high_gamma, self.low_gamma = float(discounts[HIGH]), float(discounts[LOW])
-        high_config = _with_device(config, device)
-        low_config = _with_device(low_config if low_config is not None else config, device)
+        high_config = dqn_config(config, device)
+        low_config = dqn_config(low_config if low_config is not None else config, device)
         screen = self.env.observation_space(HIGH).shape
         box = self.env.observation_space(LOW).shape
         messages = int(self.env.action_space(HIGH).n)
         flat_actions = int(self.env.action_space(LOW).n)
-        cfg = self.env.config
-        self.high = self._add_agent(HIGH, 1, lambda: PaperQNetwork(screen, messages), messages, screen, high_config)
+        bbox = self.catch.bbox
+        self.high = self._add_agent(HIGH, lambda: PaperQNetwork(screen, messages), messages, screen, high_config)
         self.low = self._add_agent(
-            LOW, 2, lambda: LowAgentNetwork(cfg.bbox, messages, flat_actions), flat_actions, box, low_config
+            LOW, lambda: LowAgentNetwork(bbox, messages, flat_actions), flat_actions, box, low_config
         )
-        self._obs, infos = self.env.reset(seed=_int_seed(self.seed, 0, _ENV))
+        self._obs, infos = self.env.reset(seed=self.streams.int_seed("env"))
         self._decision = bool(infos[HIGH]["decision_step"])
-        self._message = cfg.initial_message
+        self._message = self.catch.initial_message
         """The high agent's current message, submitted (and ignored) between its decisions."""
         self._interval_obs: np.ndarray | None = None
         """The screen the current message was chosen on (the pending SMDP transition's obs)."""
 
     def train(self, steps: int) -> None:
         """Run ``steps`` env steps; both agents act, store their transitions and learn."""
+        steps = check_int("steps", steps, minimum=0)
         env, high, low = self.env, self.high, self.low
         high_rng, low_rng = self.explore_rngs[HIGH], self.explore_rngs[LOW]
         for step in range(self.env_steps, self.env_steps + steps):
@@ -300,12 +302,6 @@ class SoCDQNCatch(_CatchDQNLearner):
                 self._decision = infos[HIGH]["decision_step"]
         self.env_steps += steps
 
-    def _policy(self, observations: dict, epsilon: float, rng: np.random.Generator) -> dict[str, int]:
-        return {
-            HIGH: int(self.high.act(observations[HIGH][None], epsilon, rng)[0]),
-            LOW: int(self.low.act(observations[LOW][None], epsilon, rng)[0]),
-        }
-
     def act(self, observation: dict, explore: bool = False) -> dict[str, int]:
         """Both agents' actions for a ``catch_v0`` observations dict.
 
@@ -325,82 +321,75 @@ class SoCDQNCatch(_CatchDQNLearner):
     def evaluate(self, steps: int) -> EvalResult:
         """Play ``steps`` steps with epsilon 0.05 on the evaluation env (see the module docs).
 
-        The protocol of :func:`baselines.common.evaluation.evaluate_parallel` (only completed
-        episodes count), plus ``extra["comm_prob"]``; the high agent is asked only at its
-        decision steps.
+        :func:`~baselines.common.evaluation.evaluate_parallel` (only completed episodes
+        count), plus ``extra["comm_prob"]``; the high agent is asked only at its decision
+        steps, which the env's infos announce.
         """
+        steps = check_int("steps", steps, minimum=1)
         seed, rng = self._next_eval_streams()
-        env = self.eval_env
-        obs, infos = env.reset(seed=seed)
-        decision, message = infos[HIGH]["decision_step"], env.config.initial_message
-        scores: list[float] = []
-        lengths: list[int] = []
-        score, length, speaking = 0.0, 0, 0
-        for _ in range(steps):
-            if decision:
-                message = int(self.high.act(obs[HIGH][None], EVAL_EPSILON, rng)[0])
-            action = int(self.low.act(obs[LOW][None], EVAL_EPSILON, rng)[0])
-            obs, _, _, _, infos = env.step({HIGH: message, LOW: action})
-            speaking += infos[LOW]["message"] != SILENT
-            score += infos[LOW]["flat_reward"]
-            length += 1
-            decision = infos[HIGH]["decision_step"]
-            if not env.agents:
-                scores.append(score)
-                lengths.append(length)
-                score, length = 0.0, 0
-                obs, infos = env.reset()
-                decision = infos[HIGH]["decision_step"]
-        return EvalResult(
-            score=float(np.mean(scores)) if scores else math.nan,
-            steps_per_episode=float(np.mean(lengths)) if lengths else math.nan,
-            episodes=len(scores),
-            extra={"comm_prob": speaking / steps if steps else math.nan},
-        )
+        high, low = self.high, self.low
+        watch = {"decision": False, "message": self.catch.initial_message, "speaking": 0}
+
+        def on_infos(infos: dict) -> None:
+            watch["decision"] = infos[HIGH]["decision_step"]
+            if "message" in infos[LOW]:  # a step's info (a reset's is empty): the message the low agent sees next
+                watch["speaking"] += infos[LOW]["message"] != SILENT
+
+        def policy(obs: dict) -> dict[str, int]:
+            if watch["decision"]:
+                watch["message"] = int(high.act(obs[HIGH][None], EVAL_EPSILON, rng)[0])
+            return {HIGH: watch["message"], LOW: int(low.act(obs[LOW][None], EVAL_EPSILON, rng)[0])}
+
+        result = evaluate_parallel(self.eval_env, policy, steps, seed, on_infos=on_infos)
+        result.extra["comm_prob"] = watch["speaking"] / steps
+        return result
 
     def _loop_state(self) -> dict[str, Any]:
         return {
-            "env": self.env,
-            "obs": self._obs,
-            "decision": self._decision,
-            "message": self._message,
+            "env": self.env.state_dict(),
+            "obs": dict(self._obs),
+            "decision": bool(self._decision),
+            "message": int(self._message),
             "interval_obs": self._interval_obs,
         }
 
     def _set_loop_state(self, state: dict[str, Any]) -> None:
-        self.env = state["env"]
-        self._obs, self._decision = state["obs"], state["decision"]
-        self._message, self._interval_obs = state["message"], state["interval_obs"]
+        self.env.load_state_dict(state["env"])
+        self._obs = {agent: np.asarray(state["obs"][agent]) for agent in (HIGH, LOW)}
+        self._decision, self._message = bool(state["decision"]), int(state["message"])
+        interval_obs = state["interval_obs"]
+        self._interval_obs = None if interval_obs is None else np.asarray(interval_obs)
 
 
 class FlatDQNCatch(_CatchDQNLearner):
     """Flat DQN on Catch: one agent on the whole screen with the flat reward.
 
     Args:
-        size: N, the screen side.
-        seed: the root of every random stream.
+        seed: the root of every random stream (:data:`STREAMS`).
         config: DQN hyper-parameters (``gamma`` is the agent's discount).
         device: overrides ``config.device``.
+        **catch: the Catch parameters (fields of :class:`~soc_envs.core.catch.CatchConfig`);
+            the flat screen uses ``size`` and ``max_steps``.
     """
 
     name = "flat_dqn"
+    STREAMS = agent_streams(FLAT)
 
-    def __init__(
-        self, size: int = 24, seed: int = 0, config: DQNConfig | None = None, device: str | None = None
-    ) -> None:
-        super().__init__(seed)
-        self._kwargs = {"size": size, "seed": seed, "config": config, "device": device}
-        self.env = CatchFlatEnv(size=size)
-        self.eval_env = CatchFlatEnv(size=size)
-        self.config = _with_device(config, device)
+    def __init__(self, seed: int = 0, config: DQNConfig | None = None, device: str | None = None, **catch: Any) -> None:
+        super().__init__(seed, catch)
+        self._kwargs.update(config=config, device=device)
+        self.env = CatchFlatEnv(config=self.catch)
+        self.eval_env = CatchFlatEnv(config=self.catch)
+        self.config = dqn_config(config, device)
         shape = self.env.observation_space.shape
         actions = int(self.env.action_space.n)
-        self.agent = self._add_agent("flat", 1, lambda: PaperQNetwork(shape, actions), actions, shape, self.config)
-        self._obs, _ = self.env.reset(seed=_int_seed(self.seed, 0, _ENV))
+        self.agent = self._add_agent(FLAT, lambda: PaperQNetwork(shape, actions), actions, shape, self.config)
+        self._obs, _ = self.env.reset(seed=self.streams.int_seed("env"))
 
     def train(self, steps: int) -> None:
         """Run ``steps`` env steps, storing each transition and learning as it goes."""
-        env, agent, rng, gamma = self.env, self.agent, self.explore_rngs["flat"], self.config.gamma
+        steps = check_int("steps", steps, minimum=0)
+        env, agent, rng, gamma = self.env, self.agent, self.explore_rngs[FLAT], self.config.gamma
         for _ in range(steps):
             obs = self._obs
             action = int(agent.act(obs[None], agent.training_epsilon(), rng)[0])
@@ -421,13 +410,15 @@ class FlatDQNCatch(_CatchDQNLearner):
 
     def evaluate(self, steps: int) -> EvalResult:
         """Play ``steps`` steps with epsilon 0.05 on the evaluation env (see the module docs)."""
+        steps = check_int("steps", steps, minimum=1)
         seed, rng = self._next_eval_streams()
         return evaluate_flat(
             self.eval_env, lambda obs: int(self.agent.act(obs[None], EVAL_EPSILON, rng)[0]), steps, seed
         )
 
     def _loop_state(self) -> dict[str, Any]:
-        return {"env": self.env, "obs": self._obs}
+        return {"env": self.env.state_dict(), "obs": self._obs}
 
     def _set_loop_state(self, state: dict[str, Any]) -> None:
-        self.env, self._obs = state["env"], state["obs"]
+        self.env.load_state_dict(state["env"])
+        self._obs = np.asarray(state["obs"])

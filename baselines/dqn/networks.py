@@ -23,7 +23,8 @@ Pac-Boy 11    3x3 / 1            3x3 / 1            32 x 7 x 7 = 1568
 **(decided)** Other Catch sizes use the 24/48 filters below 64 pixels and the 84 filters
 from 64 up. The low-level Catch agent: two dense layers of 128 (ReLU) on the flattened
 bounding box, concatenated with the one-hot message, then a linear output of 3.
-Observations are binary uint8 and are only cast to float (no scaling).
+Observations are binary uint8 and are only cast to float (no scaling). The sizes are read
+from :mod:`baselines.dqn.paper_table`.
 """
 
 from __future__ import annotations
@@ -31,13 +32,16 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from baselines.dqn.paper_table import CATCH_CONV_LARGE, CATCH_CONV_SMALL, CONV_FILTERS, DENSE_UNITS, LOW_AGENT_HIDDEN
+from baselines.dqn.paper_table import PAC_BOY_CONV as _PAC_BOY_CONV
+
 ConvSpec = tuple[tuple[int, int], tuple[int, int]]
-PAC_BOY_CONV: ConvSpec = ((3, 1), (3, 1))
+PAC_BOY_CONV: ConvSpec = _PAC_BOY_CONV
 
 
 def catch_conv_spec(size: int) -> ConvSpec:
     """(filter, stride) of both conv layers for an N x N Catch screen."""
-    return ((5, 2), (5, 2)) if size < 64 else ((8, 4), (4, 2))
+    return CATCH_CONV_SMALL if size < 64 else CATCH_CONV_LARGE
 
 
 def conv_spec_for(obs_shape: tuple[int, ...]) -> ConvSpec:
@@ -63,16 +67,18 @@ class PaperConvTrunk(nn.Module):
         features: width of the dense layer.
     """
 
-    def __init__(self, obs_shape: tuple[int, int, int], spec: ConvSpec | None = None, features: int = 256) -> None:
+    def __init__(
+        self, obs_shape: tuple[int, int, int], spec: ConvSpec | None = None, features: int = DENSE_UNITS
+    ) -> None:
         super().__init__()
         (k1, s1), (k2, s2) = spec if spec is not None else conv_spec_for(obs_shape)
         side = obs_shape[-1]  # square inputs
         p1 = covering_padding(side, k1, s1)
         p2 = covering_padding((side + 2 * p1 - k1) // s1 + 1, k2, s2)
         self.convs = nn.Sequential(
-            nn.Conv2d(obs_shape[0], 16, k1, s1, padding=p1),
+            nn.Conv2d(obs_shape[0], CONV_FILTERS[0], k1, s1, padding=p1),
             nn.ReLU(),
-            nn.Conv2d(16, 32, k2, s2, padding=p2),
+            nn.Conv2d(CONV_FILTERS[0], CONV_FILTERS[1], k2, s2, padding=p2),
             nn.ReLU(),
             nn.Flatten(),
         )
@@ -115,7 +121,7 @@ class LowAgentNetwork(nn.Module):
         hidden: width of the two dense layers.
     """
 
-    def __init__(self, bbox: int, num_messages: int, num_actions: int = 3, hidden: int = 128) -> None:
+    def __init__(self, bbox: int, num_messages: int, num_actions: int = 3, hidden: int = LOW_AGENT_HIDDEN) -> None:
         super().__init__()
         self.box_size = bbox * bbox
         self.body = nn.Sequential(nn.Linear(self.box_size, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU())

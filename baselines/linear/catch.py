@@ -24,59 +24,71 @@ terminated), then ``w[f, a] += lr * delta`` for each active f of s. Evaluation i
 ties random. Measured on Catch 24 (docs/learners_linear.md): greedy scores go from -0.91
 (random) to -0.55 after 20k steps and -0.22 to -0.33 after 100k (seeds 0-2), far below the DQNs.
 
-Seeding: the training env, the exploration stream, the evaluation seeds and the ``act``
-stream are independent children of ``np.random.SeedSequence(seed)``. Evaluation phase k
-plays on its own env reset with ``eval_seed_base + k``. :meth:`LinearQCatch.save` pickles
-everything (weights, the env mid-episode, generator states, counters) atomically; training
-after :meth:`LinearQCatch.load` equals training without the interruption, bit for bit.
+Catch parameters: the fields of :class:`soc_envs.core.catch.CatchConfig` as keywords
+(``LinearQCatch(seed=0, size=24)``), made into one config (``learner.catch``) that the
+training and the evaluation env are built from; the flat game uses ``size`` and
+``max_steps``, the features ``bbox``.
+
+Seeding (:class:`baselines.common.seeding.SeedStreams`, names in :data:`LinearQCatch.STREAMS`):
+``env`` (the training env's reset seed), ``explore`` (training epsilon-greedy draws and
+ties) and ``act`` (:meth:`LinearQCatch.act`). Evaluation phase k plays on its own env reset
+with :func:`~baselines.common.seeding.evaluation_seed` (base
+:func:`~baselines.common.seeding.default_eval_seed_base`, shared by every learner), ties
+from :func:`~baselines.common.seeding.evaluation_generator`. :meth:`LinearQCatch.save` writes
+a :func:`baselines.common.checkpoint.save_checkpoint` file (weights, the env mid-episode as
+its ``state_dict``, generator states, counters; loading runs no code from the file);
+training after :meth:`LinearQCatch.load` equals training without the interruption, bit for
+bit. A truncated file or another learner's checkpoint raises ``CheckpointError``.
 """
 
 from __future__ import annotations
 
-import pickle
+import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from baselines.common.atomic import atomic_writer
+from baselines.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from baselines.common.checks import check_epsilon, check_gamma, check_lr
 from baselines.common.evaluation import evaluate_flat
 from baselines.common.exploration import LinearSchedule
 from baselines.common.learner import EvalResult, Learner
+from baselines.common.seeding import SeedStreams, default_eval_seed_base, evaluation_generator, evaluation_seed
 from soc_envs.core._validate import check_int
+from soc_envs.envs.catch import catch_config
 from soc_envs.envs.flat import CatchFlatEnv
-
-_FORMAT = "baselines.linear.catch/1"
-_STREAMS = ("env", "explore", "eval", "act")
 
 
 class LinearQCatch(Learner):
     """Linear Q-learning on the pixels of flat Catch (``soc_envs/Catch-v0``).
 
     Args:
-        size: N, the screen side (>= 5).
-        seed: the root of every random stream.
+        seed: the root of every random stream (:data:`STREAMS`).
         lr: learning rate in (0, 1] (decided: 0.02).
         gamma: discount in [0, 1] (paper's Catch gamma: 0.99).
         epsilon_initial, epsilon_final: exploration at the start and after the anneal.
         epsilon_anneal_steps: training steps of the linear anneal (paper's Catch: 10k).
+        **catch: the Catch parameters (fields of :class:`~soc_envs.core.catch.CatchConfig`,
+            e.g. ``size``, N >= 5).
     """
 
     name = "linear_catch"
+    STREAMS = ("env", "explore", "act")
 
     def __init__(
         self,
-        size: int = 24,
         seed: int = 0,
         lr: float = 0.02,
         gamma: float = 0.99,
         epsilon_initial: float = 1.0,
         epsilon_final: float = 0.01,
         epsilon_anneal_steps: int = 10_000,
+        **catch: Any,
     ) -> None:
         super().__init__(seed)
+        self.catch = catch_config(**catch)
         self._kwargs = {
-            "size": check_int("size", size, minimum=5),
             "seed": seed,
             "lr": check_lr("lr", lr),
             "gamma": check_gamma(gamma),
@@ -87,18 +99,17 @@ class LinearQCatch(Learner):
         k = self._kwargs
         self.lr, self.gamma = k["lr"], k["gamma"]
         self.schedule = LinearSchedule(k["epsilon_initial"], k["epsilon_final"], k["epsilon_anneal_steps"])
-        self.env = CatchFlatEnv(size=size)  # validates size
-        self.eval_env = CatchFlatEnv(size=size)
-        self.size, self.bbox = size, self.env.config.bbox
-        num_features = size * size + self.bbox * self.bbox
+        self.env = CatchFlatEnv(config=self.catch)
+        self.eval_env = CatchFlatEnv(config=self.catch)
+        self.size, self.bbox = self.catch.size, self.catch.bbox
+        num_features = self.size * self.size + self.bbox * self.bbox
         self.weights = np.zeros((num_features, int(self.env.action_space.n)), dtype=np.float64)
-        children = np.random.SeedSequence(self.seed).spawn(len(_STREAMS))
-        streams = dict(zip(_STREAMS, children, strict=True))
-        self.explore_rng = np.random.Generator(np.random.PCG64(streams["explore"]))
-        self.act_rng = np.random.Generator(np.random.PCG64(streams["act"]))
-        self.eval_seed_base = int(streams["eval"].generate_state(1)[0]) % 2**31
+        streams = SeedStreams(self.seed, self.STREAMS)
+        self.explore_rng = streams.generator("explore")
+        self.act_rng = streams.generator("act")
+        self.eval_seed_base = default_eval_seed_base(self.seed)
         self.eval_phase = 0
-        obs, _ = self.env.reset(seed=int(streams["env"].generate_state(1)[0]))
+        obs, _ = self.env.reset(seed=streams.int_seed("env"))
         self._features = self.features(obs)
 
     # -- the value function ------------------------------------------------------------------
@@ -165,38 +176,46 @@ class LinearQCatch(Learner):
     def evaluate(self, steps: int) -> EvalResult:
         """Play ``steps`` greedy steps (random ties) on the evaluation env."""
         steps = check_int("steps", steps, minimum=1)
-        seed = self.eval_seed_base + self.eval_phase
+        seed = evaluation_seed(self.eval_seed_base, self.eval_phase)
         self.eval_phase += 1
-        rng = np.random.default_rng([seed, 1])
+        rng = evaluation_generator(seed)
         return evaluate_flat(self.eval_env, lambda obs: self._greedy(self.q_values(obs), rng), steps, seed)
 
     def save(self, path: str | Path) -> None:
-        """Write the weights, the env mid-episode, every generator and counter (one atomic pickle)."""
+        """Write the weights, the env mid-episode, every generator and counter (one checkpoint, atomically)."""
         state = {
-            "format": _FORMAT,
-            "kwargs": self._kwargs,
+            "kwargs": {**self._kwargs, **dataclasses.asdict(self.catch)},
             "weights": self.weights,
-            "env": self.env,
+            "env": self.env.state_dict(),
             "features": self._features,
             "explore_rng": self.explore_rng.bit_generator.state,
             "act_rng": self.act_rng.bit_generator.state,
             "eval_phase": self.eval_phase,
             "env_steps": self.env_steps,
         }
-        with atomic_writer(path) as f:
-            pickle.dump(state, f)
+        save_checkpoint(path, self.name, state)
 
     @classmethod
     def load(cls, path: str | Path) -> LinearQCatch:
-        """Rebuild a learner written by :meth:`save` (pickle: load only files you trust)."""
-        with open(path, "rb") as f:
-            state = pickle.load(f)
-        if state.get("format") != _FORMAT:
-            raise ValueError(f"{path} is not a {_FORMAT} checkpoint")
-        learner = cls(**state["kwargs"])
-        learner.weights = state["weights"]
-        learner.env, learner._features = state["env"], state["features"]
-        learner.explore_rng.bit_generator.state = state["explore_rng"]
-        learner.act_rng.bit_generator.state = state["act_rng"]
-        learner.eval_phase, learner.env_steps = int(state["eval_phase"]), int(state["env_steps"])
+        """Rebuild a learner written by :meth:`save`.
+
+        Raises:
+            CheckpointError: the file is missing, truncated, corrupted or another learner's.
+        """
+        state = load_checkpoint(path, cls.name)
+        try:
+            learner = cls(**state["kwargs"])
+            weights = np.asarray(state["weights"], dtype=np.float64)
+            if weights.shape != learner.weights.shape:
+                raise ValueError(f"weights of shape {weights.shape}, expected {learner.weights.shape}")
+            learner.weights = weights.copy()
+            learner.env.load_state_dict(state["env"])
+            learner._features = np.asarray(state["features"], dtype=np.int64)
+            learner.explore_rng.bit_generator.state = state["explore_rng"]
+            learner.act_rng.bit_generator.state = state["act_rng"]
+            learner.eval_phase, learner.env_steps = int(state["eval_phase"]), int(state["env_steps"])
+        except (KeyError, TypeError, ValueError) as error:
+            raise CheckpointError(
+                f"{path}: not a valid {cls.name} checkpoint ({type(error).__name__}: {error})"
+            ) from None
         return learner

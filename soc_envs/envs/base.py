@@ -1,4 +1,4 @@
-"""What the suite's PettingZoo parallel envs share: seeding, checks, rendering, AEC view."""
+"""What the suite's PettingZoo parallel envs share: seeding, checks, state, rendering, AEC view."""
 
 from __future__ import annotations
 
@@ -11,10 +11,13 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import BaseWrapper, parallel_to_aec, wrappers
 
 from soc_envs.core.rng import BatchUniforms
+from soc_envs.envs import _state
 from soc_envs.envs._checks import check_action, check_joint_action, check_render_mode, check_seed
 from soc_envs.render import FrameRendering
 
 RENDER_MODES = ["human", "rgb_array", "ansi"]
+_STATE_KEYS = ("identity", "has_reset", "np_random_seed", "agents", "uniforms", "aggregator_uniforms", "core", "spaces")
+_SPACE_KINDS = ("action", "observation")
 
 
 class SoCParallelEnv(FrameRendering, ParallelEnv):
@@ -24,6 +27,12 @@ class SoCParallelEnv(FrameRendering, ParallelEnv):
     ``_rgb`` and ``_ansi``. This class owns the random streams: ``np_random`` (the
     game's, seeded by ``reset(seed=...)`` as in PettingZoo) and a child stream for the
     aggregator's ties and exploration, so the aggregator never shifts the game's draws.
+
+    **State** (for checkpoints): :meth:`state_dict` returns everything that decides the
+    env's future as plain data, and :meth:`load_state_dict` puts it back in place, so a
+    restored env continues bit for bit like the original (observations, rewards, infos),
+    mid-episode, after the episode ended, or before the first reset. Subclasses implement
+    ``_state_identity``, ``_core_state``, ``_core_from_state`` and ``_set_core``.
     """
 
     metadata: dict[str, Any] = {"render_modes": RENDER_MODES, "is_parallelizable": True, "render_fps": 10}
@@ -102,6 +111,88 @@ class SoCParallelEnv(FrameRendering, ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return result
+
+    # -- state ----------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Everything that decides the env's future, as plain data (a new dict of copies).
+
+        Keys: ``identity`` (the env's name, config fields and options: what a state must
+        match to be loaded), ``has_reset``, ``np_random_seed``, ``agents`` (the live agents),
+        ``uniforms`` and ``aggregator_uniforms`` (the game's and the aggregator's random
+        streams, :meth:`BatchUniforms.state_dict`; None before the first reset), ``core``
+        (the game's state arrays and the env's episode bookkeeping; None before the first
+        reset) and ``spaces`` (the states of the spaces' own generators, which only
+        ``space.sample()`` uses, for the spaces that have one). Generators appear as their
+        bit generator's state (a dict of ints). The aggregator's settings are part of
+        ``identity``: it holds no state of its own.
+        """
+        return {
+            "identity": self._state_identity(),
+            "has_reset": self._has_reset,
+            "np_random_seed": self.np_random_seed,
+            "agents": list(self.agents),
+            "uniforms": _state.uniforms_state(self._uniforms),
+            "aggregator_uniforms": _state.uniforms_state(self._aggregator_uniforms),
+            "core": self._core_state() if self._has_reset else None,
+            "spaces": {kind: _state.space_rngs(self._space_cache(kind)) for kind in _SPACE_KINDS},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned, in place (``np_random`` stays the same object).
+
+        Raises:
+            ValueError: ``state`` is not a state of an env of this class, config and options,
+                or a piece of it does not fit; nothing has changed then.
+        """
+        _state.check_state(state, self._state_identity(), _STATE_KEYS)
+        has_reset = state["has_reset"]
+        if type(has_reset) is not bool:
+            raise ValueError(f"has_reset must be a bool, got {has_reset!r}")
+        uniforms = _state.uniforms_from_state(state["uniforms"])
+        aggregator_uniforms = _state.uniforms_from_state(state["aggregator_uniforms"])
+        if (uniforms is not None, aggregator_uniforms is not None, state["core"] is not None) != (has_reset,) * 3:
+            raise ValueError("an env state has random streams and a core state exactly when it has been reset")
+        agents = _state.check_agent_list(state["agents"], self._agent_index, "agents")
+        seed = state["np_random_seed"]
+        if seed is not None and type(seed) is not int:
+            raise ValueError(f"np_random_seed must be an int or None, got {seed!r}")
+        core = self._core_from_state(state["core"]) if has_reset else None
+        rngs = state["spaces"]
+        if not isinstance(rngs, dict) or sorted(rngs) != sorted(_SPACE_KINDS):
+            raise ValueError(f"spaces must be a dict with keys {_SPACE_KINDS}")
+        space_rngs = {kind: _state.space_rngs_from_state(rngs[kind], self._agent_index) for kind in _SPACE_KINDS}
+        # everything is checked: from here on nothing raises
+        self._uniforms = _state.adopt_uniforms(self._uniforms, uniforms)
+        self._aggregator_uniforms = _state.adopt_uniforms(self._aggregator_uniforms, aggregator_uniforms)
+        self.np_random = None if self._uniforms is None else self._uniforms.generators[0]
+        self.np_random_seed = seed
+        self._has_reset = has_reset
+        self.agents = agents
+        self._set_core(core)
+        for kind, generators in space_rngs.items():
+            space_of = self.action_space if kind == "action" else self.observation_space
+            for agent in generators:
+                space_of(agent)  # built and cached, so that it can take its generator
+            _state.load_space_rngs(self._space_cache(kind), generators)
+
+    def _space_cache(self, kind: str) -> dict[str, spaces.Space]:
+        return self.__dict__.get(f"_{kind}_spaces_cache", {})
+
+    def _state_identity(self) -> dict[str, Any]:
+        """What a state must match to be loaded: see :func:`soc_envs.envs._state.identity`."""
+        raise NotImplementedError
+
+    def _core_state(self) -> dict[str, Any]:
+        """The game's state and the env's episode bookkeeping as plain data (copies); after a reset only."""
+        raise NotImplementedError
+
+    def _core_from_state(self, core: object) -> Any:
+        """What :meth:`_set_core` takes, built from ``_core_state()``'s data; ValueError if it does not fit."""
+        raise NotImplementedError
+
+    def _set_core(self, core: Any) -> None:
+        """Install ``_core_from_state``'s result (None: the env as before its first reset)."""
+        raise NotImplementedError
 
     # -- hooks ---------------------------------------------------------------------------
     def _check_actions(self, actions: object) -> Any:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import numbers
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -13,9 +15,48 @@ from soc_envs.core import catch_soc
 from soc_envs.core._validate import check_int
 from soc_envs.core.catch import NUM_ACTIONS, CatchConfig
 from soc_envs.dependency import FLAT, AgentSpec, Decomposition, DependencyGraph
+from soc_envs.envs import _state
 from soc_envs.envs.base import SoCParallelEnv
 
 HIGH_AGENT, LOW_AGENT = "high_0", "low_0"
+
+
+class _Unset:
+    """The default of a Catch keyword: not given, so :class:`CatchConfig`'s own default applies."""
+
+    def __repr__(self) -> str:
+        return "<CatchConfig default>"
+
+
+UNSET: Any = _Unset()
+"""Marks a Catch keyword as not given (see :func:`catch_config`)."""
+CATCH_FIELDS = tuple(f.name for f in dataclasses.fields(CatchConfig))
+"""The parameters of Catch: the fields of :class:`CatchConfig`."""
+
+
+def catch_config(config: CatchConfig | None = None, **params: Any) -> CatchConfig:
+    """``config`` itself, or the :class:`CatchConfig` of the given ``params``; never both.
+
+    Args:
+        config: a whole config, or None.
+        **params: fields of :class:`CatchConfig` (:data:`CATCH_FIELDS`); a value
+            :data:`UNSET` counts as not given (CatchConfig's default applies).
+
+    Raises:
+        ValueError: ``config`` and a parameter are both given.
+        TypeError: ``config`` is not a CatchConfig, or a parameter is not a Catch field.
+    """
+    given = {name: value for name, value in params.items() if value is not UNSET}
+    unknown = sorted(set(given) - set(CATCH_FIELDS))
+    if unknown:
+        raise TypeError(f"unknown Catch parameter(s) {unknown}; Catch takes {list(CATCH_FIELDS)}")
+    if config is None:
+        return CatchConfig(**given)
+    if not isinstance(config, CatchConfig):
+        raise TypeError(f"config must be a CatchConfig, got {type(config).__name__}")
+    if given:
+        raise ValueError(f"give either config= or the Catch parameters {sorted(given)}, not both")
+    return config
 
 
 class CatchEnv(SoCParallelEnv):
@@ -23,33 +64,44 @@ class CatchEnv(SoCParallelEnv):
 
     Args:
         size, asi, comm_reward, comm_penalty, bbox, high_gamma, low_gamma: see
-            :class:`soc_envs.core.catch.CatchConfig`.
-        max_cycles: truncate after this many steps (None: the episode's natural N - 1).
+            :class:`soc_envs.core.catch.CatchConfig` (not given: its defaults).
+        max_cycles: truncate after this many steps (None, the default: the episode's
+            natural N - 1); the config's ``max_steps``.
         aggregator: how the low agent's output becomes the flat action (default
             ``"projection"``: its action passes through). A vote or preference
             aggregator changes the low agent's action space accordingly.
         render_mode: None, "human", "rgb_array" or "ansi".
+        config: a whole :class:`~soc_envs.core.catch.CatchConfig` instead of the keywords
+            above (``ValueError`` if both are given).
+
+    State: ``state_dict()`` / ``load_state_dict(state)`` (see
+    :class:`~soc_envs.envs.base.SoCParallelEnv`); the core part is the one-env state
+    ``(ball_x, ball_y, paddle_x, t, message, interval_return, interval_length)`` as a list.
     """
 
     metadata = {**SoCParallelEnv.metadata, "name": "catch_v0", "render_fps": 15}
 
     def __init__(
         self,
-        size: int = 24,
-        asi: int = 2,
-        comm_reward: float = 0.1,
-        comm_penalty: float | None = None,
-        bbox: int | None = None,
-        high_gamma: float = 0.99,
-        low_gamma: float = 0.65,
-        max_cycles: int | None = None,
+        size: int = UNSET,
+        asi: int = UNSET,
+        comm_reward: float = UNSET,
+        comm_penalty: float | None = UNSET,
+        bbox: int | None = UNSET,
+        high_gamma: float = UNSET,
+        low_gamma: float = UNSET,
+        max_cycles: int | None = UNSET,
         aggregator: str | Aggregator | None = None,
         render_mode: str | None = None,
+        config: CatchConfig | None = None,
     ) -> None:
         super().__init__(render_mode)
-        self.config = CatchConfig(
+        if max_cycles is not UNSET and max_cycles is not None:
+            max_cycles = check_int("max_cycles", max_cycles, minimum=1)  # named as the user named it
+        self.config = catch_config(
+            config,
             size=size,
-            max_steps=None if max_cycles is None else check_int("max_cycles", max_cycles, minimum=1),
+            max_steps=max_cycles,
             asi=asi,
             comm_reward=comm_reward,
             comm_penalty=comm_penalty,
@@ -194,6 +246,28 @@ class CatchEnv(SoCParallelEnv):
         if done:
             self.agents = []
         return result
+
+    # -- state ---------------------------------------------------------------------------
+    def _state_identity(self) -> dict:
+        return _state.identity(self.metadata["name"], self.config, self.aggregator)
+
+    def _core_state(self) -> dict:
+        return {"one": list(self._one)}
+
+    def _core_from_state(self, core: object) -> catch_soc.StateOne:
+        one = core.get("one") if isinstance(core, dict) else None
+        if not isinstance(one, list) or len(one) != 7:
+            raise ValueError(f"Catch core state must be {{'one': [7 numbers]}}, got {core!r:.80}")
+        ints = [one[i] for i in (0, 1, 2, 3, 4, 6)]
+        if not all(isinstance(v, numbers.Integral) and not isinstance(v, bool) for v in ints):
+            raise ValueError(f"Catch core state: positions, t, message and interval length must be ints, got {one}")
+        if not isinstance(one[5], numbers.Real) or isinstance(one[5], bool):
+            raise ValueError(f"Catch core state: interval_return must be a number, got {one[5]!r}")
+        ball_x, ball_y, paddle_x, t, message, length = map(int, ints)
+        return (ball_x, ball_y, paddle_x, t, message, float(one[5]), length)
+
+    def _set_core(self, core: catch_soc.StateOne | None) -> None:
+        self._one = core
 
     def _rgb(self) -> np.ndarray:
         message = self._one[4]  # StateOne: (ball_x, ball_y, paddle_x, t, message, ...)

@@ -13,6 +13,7 @@ from soc_envs.core import falling_fruit as ff
 from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.falling_fruit import FallingFruitConfig
 from soc_envs.dependency import AgentSpec, Decomposition, DependencyGraph
+from soc_envs.envs import _state
 from soc_envs.envs.base import SoCParallelEnv
 
 BODY_AGENT, ARM_AGENT = "body_0", "arm_0"
@@ -28,6 +29,10 @@ class FallingFruitEnv(SoCParallelEnv):
         aggregator: an :class:`ActionProduct` of shape (3, 3) (default: over
             :data:`soc_envs.core.falling_fruit.FLAT_TABLE`; give one with ``epsilon`` to explore).
         render_mode: None, "human", "rgb_array" or "ansi".
+
+    State: ``state_dict()`` / ``load_state_dict(state)`` (see
+    :class:`~soc_envs.envs.base.SoCParallelEnv`); the core part is the game's arrays
+    (:class:`~soc_envs.core.falling_fruit.FallingFruitState`).
     """
 
     metadata = {**SoCParallelEnv.metadata, "name": "falling_fruit_v0", "render_fps": 6}
@@ -121,6 +126,19 @@ class FallingFruitEnv(SoCParallelEnv):
         if terminated or truncated:
             self.agents = []
         return self._observations(), rewards, terminations, truncations, infos
+
+    # -- state ---------------------------------------------------------------------------
+    def _state_identity(self) -> dict:
+        return _state.identity(self.metadata["name"], self.config, self.aggregator, decomposition=self.decomposition)
+
+    def _core_state(self) -> dict:
+        return _state.arrays_of(self._state)
+
+    def _core_from_state(self, core: object) -> ff.FallingFruitState:
+        return _state.arrays_into(ff.reset(self.config, _state.scratch_uniforms()), core)
+
+    def _set_core(self, core: ff.FallingFruitState | None) -> None:
+        self._state = core
 
     def _rgb(self) -> np.ndarray:
         return render.falling_fruit_rgb(self.config, self._state)

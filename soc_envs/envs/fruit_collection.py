@@ -13,6 +13,7 @@ from soc_envs.core import fruit_collection as fc
 from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.fruit_collection import FruitCollectionConfig
 from soc_envs.dependency import FLAT, AgentSpec, Decomposition, DependencyGraph
+from soc_envs.envs import _state
 from soc_envs.envs.base import SoCParallelEnv
 
 HORIZONTAL_AGENT, VERTICAL_AGENT = "horizontal_0", "vertical_0"
@@ -29,6 +30,10 @@ class FruitCollectionEnv(SoCParallelEnv):
             :data:`soc_envs.core.fruit_collection.AXES_TABLE`).
         max_cycles: truncation in steps (default 100; None: never).
         render_mode: None, "human", "rgb_array" or "ansi".
+
+    State: ``state_dict()`` / ``load_state_dict(state)`` (see
+    :class:`~soc_envs.envs.base.SoCParallelEnv`); the core part is the game's arrays
+    (:class:`~soc_envs.core.fruit_collection.FruitCollectionState`).
     """
 
     metadata = {**SoCParallelEnv.metadata, "name": "fruit_collection_v0", "render_fps": 8}
@@ -155,6 +160,19 @@ class FruitCollectionEnv(SoCParallelEnv):
         observations = self._observations(acted)
         self.agents = [] if terminated or truncated else self._live_agents()
         return observations, rewards, terminations, truncations, infos
+
+    # -- state ---------------------------------------------------------------------------
+    def _state_identity(self) -> dict:
+        return _state.identity(self.metadata["name"], self.config, self.aggregator, decomposition=self.decomposition)
+
+    def _core_state(self) -> dict:
+        return _state.arrays_of(self._state)
+
+    def _core_from_state(self, core: object) -> fc.FruitCollectionState:
+        return _state.arrays_into(fc.reset(self.config, _state.scratch_uniforms()), core)
+
+    def _set_core(self, core: fc.FruitCollectionState | None) -> None:
+        self._state = core
 
     def _rgb(self) -> np.ndarray:
         return render.fruit_collection_rgb(self.config, self._state)

@@ -24,6 +24,7 @@ from soc_envs.core import pac_boy_maze as maze
 from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.pac_boy import PacBoyConfig
 from soc_envs.dependency import FLAT, AgentSpec, Decomposition, DependencyGraph
+from soc_envs.envs import _state
 from soc_envs.envs._checks import check_joint_action
 from soc_envs.envs.base import SoCParallelEnv
 
@@ -47,6 +48,10 @@ class PacBoyEnv(SoCParallelEnv):
             :class:`soc_envs.core.pac_boy.PacBoyConfig`.
         max_cycles: truncation in steps (default 300, the paper's).
         render_mode: None, "human", "rgb_array" or "ansi".
+
+    State: ``state_dict()`` / ``load_state_dict(state)`` (see
+    :class:`~soc_envs.envs.base.SoCParallelEnv`); the core part is the game's arrays
+    (:class:`~soc_envs.core.pac_boy.PacBoyState`) and the live agents.
     """
 
     metadata = {**SoCParallelEnv.metadata, "name": "pac_boy_v0", "render_fps": 8}
@@ -287,6 +292,23 @@ class PacBoyEnv(SoCParallelEnv):
             self._live = [a for a in self._live if a != gone]
         self.agents = list(self._live)
         return observations, rewards, terminations, truncations, infos
+
+    # -- state ---------------------------------------------------------------------------
+    def _state_identity(self) -> dict:
+        return _state.identity(self.metadata["name"], self.config, self.aggregator, obs_type=self.obs_type)
+
+    def _core_state(self) -> dict:
+        return {"state": _state.arrays_of(self._state), "live": list(self._live)}
+
+    def _core_from_state(self, core: object) -> tuple[pac_boy.PacBoyState, list[str]]:
+        if not isinstance(core, dict) or sorted(core) != ["live", "state"]:
+            raise ValueError(f"Pac-Boy core state must be {{'state': ..., 'live': [...]}}, got {core!r:.80}")
+        template = pac_boy.reset(self.config, _state.scratch_uniforms())
+        live = _state.check_agent_list(core["live"], self._agent_index, "live agents")
+        return _state.arrays_into(template, core["state"]), live
+
+    def _set_core(self, core: tuple[pac_boy.PacBoyState, list[str]] | None) -> None:
+        self._state, self._live = (None, []) if core is None else core
 
     def _rgb(self) -> np.ndarray:
         return render.pac_boy_rgb(self._state)

@@ -17,47 +17,40 @@ counts per seed too); ``act`` returns ``int64[S]`` (one action per seed);
 ``evaluate(steps)`` evaluates every seed as ``FlatDQNCatch.evaluate`` would and returns
 their mean score, with each seed's score in ``extra["score_seed<k>"]``
 (:meth:`evaluate_seeds` gives the S results). ``save`` / ``load`` continue exactly.
+
+Seeding: seed s's streams are ``SeedStreams(s, FlatDQNCatch.STREAMS)``
+(:mod:`baselines.common.seeding`), each used as ``FlatDQNCatch`` uses it; evaluation seeds
+and generators are the shared ones (``default_eval_seed_base(s)``). Checkpoints are
+:func:`baselines.common.checkpoint.save_checkpoint` files (the S envs as their
+``state_dict``); a truncated file or another learner's raises ``CheckpointError``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import pickle
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from baselines.common.atomic import atomic_writer
+from baselines.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from baselines.common.evaluation import evaluate_flat
 from baselines.common.learner import EvalResult, Learner
+from baselines.common.seeding import SeedStreams, default_eval_seed_base, evaluation_generator, evaluation_seed
 from baselines.dqn.agent import DQNConfig
-from baselines.dqn.catch import (  # FlatDQNCatch's stream ids
-    _ACT,
-    _ENV,
-    _EVAL,
-    _EXPLORE,
-    _INIT,
-    _REPLAY,
-    EVAL_EPSILON,
-    _generator,
-    _int_seed,
-    _seeded,
-)
+from baselines.dqn.catch import EVAL_EPSILON, FLAT, FlatDQNCatch, dqn_config, plain_config, seeded
 from baselines.dqn.networks import PaperQNetwork
 from baselines.dqn.stacked.agent import StackedDQNAgent
 from soc_envs.core._validate import check_int
+from soc_envs.envs.catch import catch_config
 from soc_envs.envs.flat import CatchFlatEnv
-
-_FORMAT = "baselines.dqn.stacked.learner/1"
 
 
 class FlatDQNCatchSeeds(Learner):
     """Flat DQN on Catch, seeds ``seed .. seed + num_seeds - 1`` trained together.
 
     Args:
-        size: N, the screen side.
         seed: the first seed.
         num_seeds: S >= 1.
         config: DQN hyper-parameters, shared by every seed.
@@ -65,45 +58,48 @@ class FlatDQNCatchSeeds(Learner):
         seed_chunk: seeds per batched pass of the update (see
             :class:`~baselines.dqn.stacked.agent.StackedDQNAgent`; None: its default). The
             results are the same bits whatever it is.
+        **catch: the Catch parameters (fields of :class:`~soc_envs.core.catch.CatchConfig`,
+            e.g. ``size``), as for ``FlatDQNCatch``.
     """
 
     name = "flat_dqn_seeds"
 
     def __init__(
         self,
-        size: int = 24,
         seed: int = 0,
         num_seeds: int = 1,
         config: DQNConfig | None = None,
         device: str | None = None,
         seed_chunk: int | None = None,
+        **catch: Any,
     ) -> None:
         super().__init__(check_int("seed", seed, minimum=0))
         self.num_seeds = check_int("num_seeds", num_seeds, minimum=1)
         self.seeds = [self.seed + i for i in range(self.num_seeds)]
+        self.catch = catch_config(**catch)
         self._kwargs = {
-            "size": size,
             "seed": seed,
             "num_seeds": num_seeds,
             "config": config,
             "device": device,
             "seed_chunk": seed_chunk,
         }
-        config = DQNConfig() if config is None else config
-        self.config = config if device is None else dataclasses.replace(config, device=device)
-        self.envs = [CatchFlatEnv(size=size) for _ in self.seeds]
-        self.eval_env = CatchFlatEnv(size=size)
+        self.config = dqn_config(config, device)
+        self.envs = [CatchFlatEnv(config=self.catch) for _ in self.seeds]
+        self.eval_env = CatchFlatEnv(config=self.catch)
         shape = self.envs[0].observation_space.shape
         actions = int(self.envs[0].action_space.n)
-        # agent index 1 and the streams of FlatDQNCatch(seed=s): the same networks and generators
-        networks = [_seeded(lambda: PaperQNetwork(shape, actions), _int_seed(s, 1, _INIT)) for s in self.seeds]
-        replay = [_generator(s, 1, _REPLAY) for s in self.seeds]
+        # the streams of FlatDQNCatch(seed=s): the same networks and generators
+        streams = [SeedStreams(s, FlatDQNCatch.STREAMS) for s in self.seeds]
+        init = [st.int_seed(f"{FLAT}/init") for st in streams]
+        networks = [seeded(lambda: PaperQNetwork(shape, actions), i) for i in init]
+        replay = [st.generator(f"{FLAT}/replay") for st in streams]
         self.agent = StackedDQNAgent(networks, actions, shape, self.config, replay, seed_chunk=seed_chunk)
-        self.explore_rngs = [_generator(s, 1, _EXPLORE) for s in self.seeds]
-        self._act_rngs = [_generator(s, 0, _ACT) for s in self.seeds]
-        self.eval_seed_bases = [_int_seed(s, 0, _EVAL) % 2**31 for s in self.seeds]
+        self.explore_rngs = [st.generator(f"{FLAT}/explore") for st in streams]
+        self._act_rngs = [st.generator("act") for st in streams]
+        self.eval_seed_bases = [default_eval_seed_base(s) for s in self.seeds]
         self.eval_phase = 0
-        first = [env.reset(seed=_int_seed(s, 0, _ENV))[0] for env, s in zip(self.envs, self.seeds, strict=True)]
+        first = [env.reset(seed=st.int_seed("env"))[0] for env, st in zip(self.envs, streams, strict=True)]
         self._obs = np.stack(first)
         """uint8[S, 1, N, N]: each seed's current observation."""
 
@@ -150,12 +146,13 @@ class FlatDQNCatchSeeds(Learner):
 
     def evaluate_seeds(self, steps: int) -> list[EvalResult]:
         """One evaluation phase per seed, each as ``FlatDQNCatch(seed=s).evaluate(steps)`` plays it."""
+        steps = check_int("steps", steps, minimum=1)
         phase = self.eval_phase
         self.eval_phase += 1
         results = []
         for i, base in enumerate(self.eval_seed_bases):
-            env_seed = base + phase
-            rng = np.random.default_rng([env_seed, 1])  # as _CatchDQNLearner._next_eval_streams
+            env_seed = evaluation_seed(base, phase)
+            rng = evaluation_generator(env_seed)  # as FlatDQNCatch's evaluation
             policy = lambda obs, i=i, rng=rng: self.agent.act_seed(i, obs, EVAL_EPSILON, rng)  # noqa: E731
             results.append(evaluate_flat(self.eval_env, policy, steps, env_seed))
         return results
@@ -171,40 +168,53 @@ class FlatDQNCatchSeeds(Learner):
         )
 
     def save(self, path: str | Path) -> None:
-        """Write everything needed to continue exactly (one pickle, written atomically)."""
-        checkpoint = {
-            "format": _FORMAT,
-            "learner": self.name,
-            "kwargs": self._kwargs,
+        """Write everything needed to continue exactly (one checkpoint file, written atomically)."""
+        state = {
+            "kwargs": {
+                **self._kwargs,
+                "config": plain_config(self._kwargs["config"]),
+                **dataclasses.asdict(self.catch),
+            },
             "env_steps": self.env_steps,
             "eval_phase": self.eval_phase,
             "agent": self.agent.state_dict(),
             "explore_rngs": [rng.bit_generator.state for rng in self.explore_rngs],
             "act_rngs": [rng.bit_generator.state for rng in self._act_rngs],
-            "envs": self.envs,
+            "envs": [env.state_dict() for env in self.envs],
             "obs": self._obs,
         }
-        with atomic_writer(path, "wb") as handle:
-            pickle.dump(checkpoint, handle, protocol=pickle.HIGHEST_PROTOCOL)
+        save_checkpoint(path, self.name, state)
 
     @classmethod
     def load(cls, path: str | Path, device: str | None = None) -> FlatDQNCatchSeeds:
-        """Rebuild a learner written by :meth:`save` (optionally on another ``device``)."""
-        with open(path, "rb") as f:
-            checkpoint: dict[str, Any] = pickle.load(f)  # noqa: S301 - our own checkpoint format
-        if checkpoint.get("format") != _FORMAT or checkpoint.get("learner") != cls.name:
-            raise ValueError(f"{path} is not a {cls.name} checkpoint ({checkpoint.get('learner')!r})")
-        kwargs = dict(checkpoint["kwargs"])
-        if device is not None:
-            kwargs["device"] = device
-        learner = cls(**kwargs)
-        learner.env_steps, learner.eval_phase = checkpoint["env_steps"], checkpoint["eval_phase"]
-        learner.agent.load_state_dict(checkpoint["agent"])
-        for rng, state in zip(learner.explore_rngs, checkpoint["explore_rngs"], strict=True):
-            rng.bit_generator.state = state
-        for rng, state in zip(learner._act_rngs, checkpoint["act_rngs"], strict=True):
-            rng.bit_generator.state = state
-        learner.envs, learner._obs = checkpoint["envs"], checkpoint["obs"]
+        """Rebuild a learner written by :meth:`save` (optionally on another ``device``).
+
+        Raises:
+            CheckpointError: the file is missing, truncated, corrupted or another learner's.
+        """
+        state: dict[str, Any] = load_checkpoint(path, cls.name)
+        try:
+            kwargs = dict(state["kwargs"])
+            kwargs["config"] = None if kwargs["config"] is None else DQNConfig(**kwargs["config"])
+            if device is not None:
+                kwargs["device"] = device
+            learner = cls(**kwargs)
+            learner.env_steps, learner.eval_phase = int(state["env_steps"]), int(state["eval_phase"])
+            learner.agent.load_state_dict(state["agent"])
+            for rng, rng_state in zip(learner.explore_rngs, state["explore_rngs"], strict=True):
+                rng.bit_generator.state = rng_state
+            for rng, rng_state in zip(learner._act_rngs, state["act_rngs"], strict=True):
+                rng.bit_generator.state = rng_state
+            for env, env_state in zip(learner.envs, state["envs"], strict=True):
+                env.load_state_dict(env_state)
+            obs = np.asarray(state["obs"])
+            if obs.shape != learner._obs.shape or obs.dtype != learner._obs.dtype:
+                raise ValueError(f"observations {obs.dtype}{list(obs.shape)}, expected {learner._obs.dtype}")
+            learner._obs = obs
+        except (KeyError, TypeError, ValueError, RuntimeError) as error:  # RuntimeError: torch's shape checks
+            raise CheckpointError(
+                f"{path}: not a valid {cls.name} checkpoint ({type(error).__name__}: {error})"
+            ) from None
         return learner
 
 
