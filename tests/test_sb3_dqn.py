@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import pickle
 import subprocess
 import sys
+import zipfile
 
 import gymnasium as gym
 import numpy as np
@@ -17,10 +19,13 @@ from stable_baselines3 import DQN  # noqa: E402
 
 import baselines.sb3.dqn as sb3_dqn  # noqa: E402
 import soc_envs  # noqa: E402, F401
+from baselines.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint  # noqa: E402
 from baselines.common.evaluation import evaluate_flat  # noqa: E402
 from baselines.common.learner import run_epochs  # noqa: E402
+from baselines.common.seeding import SeedStreams, default_eval_seed_base  # noqa: E402
+from baselines.dqn import paper_table  # noqa: E402
 from baselines.dqn.networks import PaperQNetwork  # noqa: E402
-from baselines.sb3.dqn import VARIANTS, ClippedReward, SB3DQNLearner  # noqa: E402
+from baselines.sb3.dqn import CHECKPOINT_NAME, STREAMS, VARIANTS, ClippedReward, SB3DQNLearner, paper_config  # noqa: E402
 from baselines.sb3.extractors import paper_policy_kwargs  # noqa: E402
 from baselines.sb3.popart import PopArtDQN  # noqa: E402
 
@@ -179,11 +184,9 @@ def test_same_seed_same_learning_curve(variant):
         assert a.model.popart_stats != (0.0, 1.0, 1.0)
 
 
-@pytest.mark.parametrize(
-    ("variant", "env", "steps"),
-    [("dqn_clipped", "catch", 200), ("dqn_scaled", "catch", 200), ("dqn_scaled", "pac_boy", 150)],
-)
-def test_training_after_load_equals_training_without_interruption(tmp_path, variant, env, steps):
+@pytest.mark.parametrize(("variant", "env"), [(v, e) for v in VARIANTS for e in ("catch", "pac_boy")])
+def test_training_after_load_equals_training_without_interruption(tmp_path, variant, env):
+    steps = 200 if env == "catch" else 150
     kwargs = {**SMALL, "buffer_size": 250}  # the replay memory wraps around before the end
     straight = SB3DQNLearner(variant, env, seed=5, **kwargs)
     straight.train(steps)
@@ -192,10 +195,10 @@ def test_training_after_load_equals_training_without_interruption(tmp_path, vari
     first.train(steps)  # stops mid-episode (Catch: 23 steps, Pac-Boy: 300)
     first.evaluate(50)
     straight.evaluate(50)
-    path = tmp_path / "checkpoint.pkl"
+    path = tmp_path / "checkpoint.zip"
     path.write_bytes(b"an older checkpoint")
     first.save(path)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.pkl"]  # replaced, no temporary left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.zip"]  # replaced, no temporary left
     np.random.seed(123)  # the caller's global streams must not matter
     resumed = SB3DQNLearner.load(path)
     assert resumed.name == variant and resumed.env_steps == steps
@@ -205,6 +208,75 @@ def test_training_after_load_equals_training_without_interruption(tmp_path, vari
     _assert_same_learner(straight, resumed)
     _assert_same_learner(straight, first)
     assert straight.evaluate(100) == resumed.evaluate(100) == first.evaluate(100)
+
+
+def _no_unpickling(monkeypatch) -> None:
+    """Make every way of loading a pickle fail: a checkpoint load must not need one."""
+    import cloudpickle
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a checkpoint load unpickled something")
+
+    for module, name in ((pickle, "loads"), (pickle, "load"), (cloudpickle, "loads"), (cloudpickle, "load")):
+        monkeypatch.setattr(module, name, refuse)
+    monkeypatch.setattr(torch, "load", refuse)
+
+
+def test_checkpoint_holds_no_pickle_and_loading_unpickles_nothing(tmp_path, monkeypatch):
+    fresh = SB3DQNLearner("dqn_scaled", "catch", seed=2, **SMALL)  # before any training: no _last_obs yet
+    trained = SB3DQNLearner("dqn_scaled", "catch", seed=2, **SMALL)
+    trained.train(200)  # mid-episode, after some Pop-Art updates
+    fresh.save(tmp_path / "fresh.ck")
+    trained.save(tmp_path / "trained.ck")
+    with zipfile.ZipFile(tmp_path / "trained.ck") as archive:
+        names = archive.namelist()
+    assert "checkpoint.json" in names and all(n == "checkpoint.json" or n.endswith(".npy") for n in names), names
+    state = load_checkpoint(tmp_path / "trained.ck", CHECKPOINT_NAME)  # the common format reads it as plain data
+    assert state["model"]["counters"]["num_timesteps"] == 200 and state["init"]["variant"] == "dqn_scaled"
+    assert {"q_net.q_net.0.weight", "q_net_target.q_net.0.weight", "popart_sigma"} <= set(state["model"]["policy"])
+
+    _no_unpickling(monkeypatch)
+    resumed_fresh = SB3DQNLearner.load(tmp_path / "fresh.ck")
+    resumed = SB3DQNLearner.load(tmp_path / "trained.ck")
+    monkeypatch.undo()
+    _assert_same_learner(trained, resumed)
+    assert resumed.model.popart_stats == trained.model.popart_stats != (0.0, 1.0, 1.0)
+    for a, b in ((fresh, resumed_fresh), (trained, resumed)):
+        a.train(100)
+        b.train(100)
+        _assert_same_learner(a, b)
+
+
+def test_bad_checkpoints_raise_checkpoint_error(tmp_path):
+    learner = SB3DQNLearner("dqn_clipped", "catch", seed=0, **SMALL)
+    learner.train(20)
+    good = tmp_path / "good.ck"
+    learner.save(good)
+    data = good.read_bytes()
+    truncated = tmp_path / "truncated.ck"
+    truncated.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="truncated or corrupted"):
+        SB3DQNLearner.load(truncated)
+    other = tmp_path / "other.ck"
+    save_checkpoint(other, "dqn_catch", {"weights": np.zeros(3)})  # another learner's checkpoint
+    with pytest.raises(CheckpointError, match="not 'sb3_dqn'"):
+        SB3DQNLearner.load(other)
+    incomplete = tmp_path / "incomplete.ck"
+    state = load_checkpoint(good, CHECKPOINT_NAME)
+    del state["model"]["replay_buffer"]
+    save_checkpoint(incomplete, CHECKPOINT_NAME, state)
+    with pytest.raises(CheckpointError, match="not a complete"):
+        SB3DQNLearner.load(incomplete)
+    with pytest.raises(CheckpointError, match="no such"):
+        SB3DQNLearner.load(tmp_path / "missing.ck")
+
+
+def test_seeding():
+    learner = SB3DQNLearner("dqn_clipped", "catch", seed=7)
+    assert learner.model.seed == 7  # SB3 seeds its own streams from the learner's seed itself
+    assert learner.eval_seed_base == default_eval_seed_base(7)
+    expected = SeedStreams(7, STREAMS).generator("act")
+    assert learner._act_rng.bit_generator.state == expected.bit_generator.state
 
 
 def test_bad_arguments():
@@ -257,6 +329,10 @@ def test_paper_hyper_parameters():
         optimizer = model.policy.optimizer
         assert isinstance(optimizer, torch.optim.RMSprop)
         assert optimizer.defaults["lr"] == expected["learning_rate"] and optimizer.defaults["momentum"] == 0.95
+    for env, column in (("catch", paper_table.CATCH), ("pac_boy", paper_table.PAC_BOY)):
+        for key in sb3_dqn._TABLE_FIELDS:  # the one table, not a copy
+            assert getattr(paper_config(env), key) == getattr(column, key), (env, key)
+        assert paper_config(env).popart_beta == 0.00025
     assert catch.model.observation_space.shape == (1, 48, 48)
     assert pac_boy.model.popart_beta == 0.00025
     assert pac_boy.training_epsilon == 1.0

@@ -9,8 +9,9 @@ Gymnasium views (``soc_envs/Catch-v0``, ``soc_envs/PacBoy-v0``) with the paper's
   wrapped, so :meth:`~SB3DQNLearner.evaluate` reports the true flat score.
 - ``variant="dqn_scaled"``: :class:`baselines.sb3.popart.PopArtDQN`, no clipping.
 
-Hyper-parameters (:class:`SB3DQNConfig`, defaults :func:`paper_config` per env) are the
-paper's table; where it is silent, the choices are ours and marked **decided** there.
+Hyper-parameters (:class:`SB3DQNConfig`, defaults :func:`paper_config` per env) come from
+the paper's table, :mod:`baselines.dqn.paper_table`; the few it lacks (SB3's gradient
+clipping, Pop-Art's lower bound on sigma) are ours and marked **decided** here.
 Two changes to SB3's defaults keep the paper's protocol exact under repeated
 ``train`` calls (the benchmark's epochs):
 
@@ -20,28 +21,32 @@ Two changes to SB3's defaults keep the paper's protocol exact under repeated
 - ``train(steps)`` requires ``steps`` to be a multiple of ``train_freq``: SB3 collects
   ``train_freq`` steps per rollout, so any other count would overshoot.
 
-Random streams: SB3 draws replay minibatches and epsilon coin flips from the *global*
-numpy RNG (and seeds python's, numpy's and torch's). The learner owns a private copy of
-those global states and swaps it in only while it trains, so learners sharing a process
-do not disturb each other (or the caller), and a checkpoint holds the learner's exact
-streams. The rest is per object: the action space's generator (random actions) and the
-training env's generator (inside the pickled env).
+Random streams: the SB3 model gets the learner's ``seed`` itself (SB3 seeds python's,
+numpy's and torch's global RNGs, the action space and the training env from that one
+int, so a run is SB3's run for that seed). SB3 then draws replay minibatches and epsilon
+coin flips from the *global* numpy RNG: the learner owns a private copy of the global
+states and swaps it in only while it trains, so learners sharing a process do not
+disturb each other (or the caller). The learner's own ``act`` stream is
+:class:`~baselines.common.seeding.SeedStreams` stream ``"act"``; evaluation phase k uses
+the shared :func:`~baselines.common.seeding.evaluation_seed` /
+:func:`~baselines.common.seeding.evaluation_generator`.
 
-Checkpoints (:meth:`~SB3DQNLearner.save`, one file, written atomically) hold the SB3 model
-(weights, optimiser state, counters, ``_last_obs``, the Pop-Art statistics), the replay
-buffer, the training env mid-episode (pickled), every RNG state and the evaluation phase
-counter; on CPU, training after :meth:`~SB3DQNLearner.load` equals training without the
-interruption bit for bit (tested).
+Checkpoints (:meth:`~SB3DQNLearner.save`) are one :mod:`baselines.common.checkpoint` file
+(JSON and ``.npy`` arrays, no pickle): the policy's and the optimiser's ``state_dict``,
+the replay buffer's arrays, the model's counters and ``_last_obs``, the training env
+mid-episode (the flat env's ``state_dict``, the wrappers' counters and flags, the
+``DummyVecEnv`` buffers), the action space's generator, the global RNG states and the
+learner's own streams. :meth:`~SB3DQNLearner.load` builds a fresh learner from the saved
+config, as the constructor does, and puts that state back; on CPU, training after
+``load`` equals training without the interruption bit for bit (tested).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import pickle
 import random
-import tempfile
-import zipfile
+from collections import deque
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -51,63 +56,90 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker
 from stable_baselines3 import DQN
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import soc_envs  # noqa: F401  (registers the flat views)
-from baselines.common.atomic import atomic_writer
+from baselines.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from baselines.common.evaluation import evaluate_flat
 from baselines.common.exploration import LinearSchedule
 from baselines.common.learner import EvalResult, Learner
+from baselines.common.seeding import SeedStreams, default_eval_seed_base, evaluation_generator, evaluation_seed
+from baselines.dqn.paper_table import BY_ENV, CATCH, PAC_BOY, PaperDQNSettings
 from baselines.sb3.extractors import paper_policy_kwargs
 from baselines.sb3.popart import PopArtDQN
 
 VARIANTS = ("dqn_clipped", "dqn_scaled")
 ENVS = ("catch", "pac_boy")
-_FORMAT = 1
-_EVAL_STREAM, _ACT_STREAM = 1, 2  # spawn keys of the learner's own generators
+STREAMS = ("act",)
+"""The learner's own random streams (:class:`~baselines.common.seeding.SeedStreams` names); SB3 seeds its own."""
+CHECKPOINT_NAME = "sb3_dqn"
+"""The learner name in this learner's checkpoint header (both variants; the variant is in the state)."""
+_FORMAT = 2  # of the state tree inside the checkpoint (1 was the pickled zip)
+
+# The paper's settings that SB3DQNConfig shares with baselines.dqn.paper_table (same names).
+_TABLE_FIELDS = (
+    "buffer_size",
+    "batch_size",
+    "train_freq",
+    "target_update",
+    "gamma",
+    "learning_rate",
+    "momentum",
+    "rms_alpha",
+    "rms_eps",
+    "epsilon_initial",
+    "epsilon_final",
+    "epsilon_anneal_steps",
+    "learning_starts",
+)
+# The paper gives Pop-Art's step size only in its Pac-Boy column (its Catch has no DQN-scaled).
+_POPART_BETA = PAC_BOY.popart_beta
 
 
 @dataclass(frozen=True)
 class SB3DQNConfig:
-    """Hyper-parameters of the SB3 DQN learners (the defaults are the paper's Catch column)."""
+    """Hyper-parameters of the SB3 DQN learners (defaults: the paper's Catch column).
 
-    buffer_size: int = 10_000
-    """Replay memory in transitions (paper: Catch 10000, Pac-Boy 100000)."""
-    batch_size: int = 32
-    """Minibatch size (paper: 32)."""
-    train_freq: int = 4
-    """One gradient step every ``train_freq`` env steps (paper: Catch 4, Pac-Boy 1)."""
-    target_update: int = 100
-    """Target network copy every ``target_update`` env steps (paper: Catch 100, Pac-Boy 1000)."""
-    gamma: float = 0.99
-    """Discount (paper: Catch 0.99, Pac-Boy 0.9)."""
-    learning_rate: float = 1e-3
-    """RMSprop step size (paper: Catch 0.001, Pac-Boy 0.00025)."""
-    momentum: float = 0.95
-    """RMSprop momentum, torch's ``momentum`` argument (paper: 0.95)."""
-    rms_alpha: float = 0.95
-    """RMSprop decay of the mean squared gradient (**decided**: 0.95, DQN's "squared gradient
-    momentum"; the paper gives none)."""
-    rms_eps: float = 0.01
-    """RMSprop term added to the root mean square (**decided**: 0.01, DQN's "min squared
-    gradient"; torch adds it outside the square root)."""
-    epsilon_initial: float = 1.0
-    """Training epsilon at step 0 (paper: 1)."""
-    epsilon_final: float = 0.01
-    """Training epsilon after annealing (paper: Catch 0.01, Pac-Boy 0.1)."""
-    epsilon_anneal_steps: int = 10_000
-    """Env steps of the linear anneal, counted from step 0 (paper: Catch 10000, Pac-Boy 100000)."""
-    learning_starts: int = 1_000
-    """Uniformly random actions and no gradient step before this many env steps (**decided**,
-    the paper is silent: a tenth of the replay memory, Catch 1000, Pac-Boy 10000)."""
+    The paper's fields mean what :class:`baselines.dqn.paper_table.PaperDQNSettings` says
+    (counts in env steps); the values live there, not here.
+    """
+
+    buffer_size: int = CATCH.buffer_size
+    """Replay memory in transitions."""
+    batch_size: int = CATCH.batch_size
+    """Minibatch size."""
+    train_freq: int = CATCH.train_freq
+    """One gradient step every ``train_freq`` env steps."""
+    target_update: int = CATCH.target_update
+    """Target network copy every ``target_update`` env steps."""
+    gamma: float = CATCH.gamma
+    """Discount."""
+    learning_rate: float = CATCH.learning_rate
+    """RMSprop step size."""
+    momentum: float = CATCH.momentum
+    """RMSprop momentum, torch's ``momentum`` argument."""
+    rms_alpha: float = CATCH.rms_alpha
+    """RMSprop decay of the mean squared gradient."""
+    rms_eps: float = CATCH.rms_eps
+    """RMSprop term added to the root mean square (outside the square root, as torch does)."""
+    epsilon_initial: float = CATCH.epsilon_initial
+    """Training epsilon at step 0."""
+    epsilon_final: float = CATCH.epsilon_final
+    """Training epsilon after annealing."""
+    epsilon_anneal_steps: int = CATCH.epsilon_anneal_steps
+    """Env steps of the linear anneal, counted from step 0."""
+    learning_starts: int = CATCH.learning_starts
+    """Uniformly random actions and no gradient step before this many env steps."""
     max_grad_norm: float = 10.0
     """Gradient norm clipping (**decided**: SB3's DQN default; the loss is SB3's Huber loss)."""
-    popart_beta: float = 0.00025
-    """DQN-scaled only: step size of the Pop-Art moment EMAs (paper: 0.00025)."""
+    popart_beta: float = _POPART_BETA
+    """DQN-scaled only: step size of the Pop-Art moment EMAs (the paper's, from its Pac-Boy
+    column, for both envs)."""
     popart_sigma_min: float = 1e-4
-    """DQN-scaled only: lower bound on the Pop-Art scale (see :mod:`baselines.sb3.popart`)."""
+    """DQN-scaled only: lower bound on the Pop-Art scale (**decided**, see :mod:`baselines.sb3.popart`)."""
 
     def __post_init__(self) -> None:
         for name in ("buffer_size", "batch_size", "train_freq", "target_update"):
@@ -124,26 +156,18 @@ class SB3DQNConfig:
 
 def paper_config(env: str, **overrides: Any) -> SB3DQNConfig:
     """The paper's DQN hyper-parameters for ``env`` ("catch" or "pac_boy"), with ``overrides``."""
-    if env == "catch":
-        base = SB3DQNConfig()
-    elif env == "pac_boy":
-        base = SB3DQNConfig(
-            buffer_size=100_000,
-            train_freq=1,
-            target_update=1_000,
-            gamma=0.9,
-            learning_rate=0.00025,
-            epsilon_final=0.1,
-            epsilon_anneal_steps=100_000,
-            learning_starts=10_000,
-        )
-    else:
+    if env not in ENVS:
         raise ValueError(f"env must be one of {ENVS}, got {env!r}")
+    column: PaperDQNSettings = BY_ENV[env]
+    base = SB3DQNConfig(
+        **{name: getattr(column, name) for name in _TABLE_FIELDS},
+        popart_beta=_POPART_BETA if column.popart_beta is None else column.popart_beta,
+    )
     return dataclasses.replace(base, **overrides)
 
 
 class ClippedReward(gym.RewardWrapper):
-    """Clip every reward to ``[low, high]`` (Gymnasium's ``ClipReward`` holds a lambda, which does not pickle).
+    """Clip every reward to ``[low, high]`` (the training env of DQN-clipped; no state of its own).
 
     Args:
         env: the env to wrap.
@@ -206,20 +230,193 @@ def _restore_global_rng(states: dict[str, Any]) -> None:
         torch.cuda.set_rng_state_all(states["cuda"])
 
 
+# --- the checkpoint state of the SB3 pieces, as plain data ----------------------------------
+# What SB3's training loop reads back from the model, within and across learn calls
+# (_last_* are None before the first learn; the rest of the model is rebuilt from the config).
+_MODEL_COUNTERS = (
+    "num_timesteps",
+    "_n_updates",
+    "_n_calls",
+    "_episode_num",
+    "_total_timesteps",
+    "_num_timesteps_at_start",
+    "_current_progress_remaining",
+    "exploration_rate",
+)
+_MODEL_ARRAYS = ("_last_obs", "_last_episode_starts", "_last_original_obs")
+_EPISODE_BUFFERS = ("ep_info_buffer", "ep_success_buffer")  # deques of plain dicts / bools
+_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+# Every wrapper the training env has, by type, and the attributes that make up its state.
+# A wrapper not listed makes save fail, rather than a checkpoint silently missing its state.
+_WRAPPER_FIELDS: dict[type, tuple[str, ...]] = {
+    Monitor: (
+        "t_start",
+        "rewards",
+        "needs_reset",
+        "episode_returns",
+        "episode_lengths",
+        "episode_times",
+        "total_steps",
+        "current_reset_info",
+    ),
+    ClippedReward: (),
+    OrderEnforcing: ("_has_reset",),
+    PassiveEnvChecker: (
+        "checked_reset",
+        "checked_step",
+        "checked_render",
+        "close_called",
+        "checked_data_reuse",
+        "_previous_data",
+    ),
+}
+
+
+def _copy_into(target: np.ndarray, value: Any, what: str) -> None:
+    """``target[...] = value`` when shape and dtype match, else ``ValueError``."""
+    value = np.asarray(value)
+    if value.shape != target.shape or value.dtype != target.dtype:
+        saved, expected = f"{value.dtype}{list(value.shape)}", f"{target.dtype}{list(target.shape)}"
+        raise ValueError(f"{what} is {saved}, this learner's is {expected}")
+    target[...] = value
+
+
+def _replay_state(buffer: Any) -> dict[str, Any]:
+    """Position, fullness and the filled rows of every array of an SB3 ``ReplayBuffer``."""
+    filled = buffer.buffer_size if buffer.full else buffer.pos  # the rest is still np.zeros, as in a fresh buffer
+    names = [name for name in _BUFFER_ARRAYS if getattr(buffer, name, None) is not None]
+    arrays = {name: getattr(buffer, name)[:filled] for name in names}
+    return {"pos": int(buffer.pos), "full": bool(buffer.full), "arrays": arrays}
+
+
+def _load_replay_state(buffer: Any, state: dict[str, Any]) -> None:
+    pos, full = int(state["pos"]), bool(state["full"])
+    if not 0 <= pos < buffer.buffer_size:
+        raise ValueError(f"replay position {pos} outside a buffer of {buffer.buffer_size}")
+    filled = buffer.buffer_size if full else pos
+    names = [name for name in _BUFFER_ARRAYS if getattr(buffer, name, None) is not None]
+    if sorted(state["arrays"]) != sorted(names):
+        raise ValueError(f"replay arrays {sorted(state['arrays'])}, expected {sorted(names)}")
+    for name in names:
+        _copy_into(getattr(buffer, name)[:filled], state["arrays"][name], f"replay {name}")
+    buffer.pos, buffer.full = pos, full
+
+
+def _as_list(values: deque | None) -> list | None:
+    return None if values is None else list(values)
+
+
+def _model_state(model: DQN) -> dict[str, Any]:
+    """Weights, optimiser, counters, replay buffer and action-space generator of an SB3 DQN."""
+    return {
+        # q_net and q_net_target, and for DQN-scaled the Pop-Art statistics (buffers of the policy)
+        "policy": model.policy.state_dict(),
+        "optimizer": model.policy.optimizer.state_dict(),
+        "counters": {name: getattr(model, name) for name in _MODEL_COUNTERS},
+        "arrays": {name: getattr(model, name) for name in _MODEL_ARRAYS},
+        "episode_buffers": {name: _as_list(getattr(model, name)) for name in _EPISODE_BUFFERS},
+        "action_space_rng": model.action_space.np_random,
+        "replay_buffer": _replay_state(model.replay_buffer),
+    }
+
+
+def _load_model_state(model: DQN, state: dict[str, Any]) -> None:
+    model.policy.load_state_dict(state["policy"])  # strict: every tensor, no other
+    model.policy.optimizer.load_state_dict(state["optimizer"])
+    for name in _MODEL_COUNTERS:
+        setattr(model, name, state["counters"][name])
+    for name in _MODEL_ARRAYS:
+        value = state["arrays"][name]
+        setattr(model, name, None if value is None else np.array(value))
+    if model._last_obs is not None and model._last_obs.shape != (model.n_envs, *model.observation_space.shape):
+        raise ValueError(f"_last_obs of shape {model._last_obs.shape} does not fit {model.observation_space}")
+    for name, saved in state["episode_buffers"].items():
+        if name not in _EPISODE_BUFFERS:
+            raise ValueError(f"unknown model buffer {name!r}")
+        setattr(model, name, None if saved is None else deque(saved, maxlen=model._stats_window_size))
+    model.action_space.np_random.bit_generator.state = state["action_space_rng"].bit_generator.state
+    _load_replay_state(model.replay_buffer, state["replay_buffer"])
+
+
+def _wrappers(env: gym.Env) -> tuple[list[gym.Wrapper], gym.Env]:
+    """The wrappers of ``env``, outermost first, and the unwrapped env."""
+    chain = []
+    while isinstance(env, gym.Wrapper):
+        chain.append(env)
+        env = env.env
+    return chain, env
+
+
+def _train_env_state(venv: DummyVecEnv) -> dict[str, Any]:
+    """A one-env ``DummyVecEnv`` mid-episode: the flat env's state, the wrappers' fields, the vec buffers.
+
+    Raises:
+        TypeError: a wrapper without a recipe in ``_WRAPPER_FIELDS``.
+    """
+    (outer,) = venv.envs
+    chain, flat = _wrappers(outer)
+    wrappers = []
+    for wrapper in chain:
+        fields = _WRAPPER_FIELDS.get(type(wrapper))
+        if fields is None:
+            raise TypeError(f"no checkpoint recipe for the training env's {type(wrapper).__name__} wrapper")
+        wrappers.append({"type": type(wrapper).__name__, "fields": {name: getattr(wrapper, name) for name in fields}})
+    return {
+        "env": flat.state_dict(),
+        "wrappers": wrappers,
+        "vec_env": {
+            "buf_obs": [venv.buf_obs[key] for key in venv.keys],
+            "buf_dones": venv.buf_dones,
+            "buf_rews": venv.buf_rews,
+            "buf_infos": venv.buf_infos,
+            "reset_infos": venv.reset_infos,
+            "seeds": venv._seeds,  # the seed of the next reset: set by SB3's seeding until the first one
+            "options": venv._options,
+            "actions": getattr(venv, "actions", None),  # set by the first step
+        },
+    }
+
+
+def _load_train_env_state(venv: DummyVecEnv, state: dict[str, Any]) -> None:
+    (outer,) = venv.envs
+    chain, flat = _wrappers(outer)
+    saved = state["wrappers"]
+    if [type(w).__name__ for w in chain] != [entry["type"] for entry in saved]:
+        raise ValueError(f"training env wrappers {[entry['type'] for entry in saved]}, this learner's {chain}")
+    flat.load_state_dict(state["env"])
+    for wrapper, entry in zip(chain, saved, strict=True):
+        fields = _WRAPPER_FIELDS[type(wrapper)]
+        if sorted(entry["fields"]) != sorted(fields):
+            raise ValueError(f"{entry['type']} fields {sorted(entry['fields'])}, expected {sorted(fields)}")
+        for name in fields:
+            setattr(wrapper, name, entry["fields"][name])
+    vec = state["vec_env"]
+    for key, value in zip(venv.keys, vec["buf_obs"], strict=True):
+        _copy_into(venv.buf_obs[key], value, "buf_obs")
+    _copy_into(venv.buf_dones, vec["buf_dones"], "buf_dones")
+    _copy_into(venv.buf_rews, vec["buf_rews"], "buf_rews")
+    venv.buf_infos, venv.reset_infos = list(vec["buf_infos"]), list(vec["reset_infos"])
+    venv._seeds, venv._options = list(vec["seeds"]), list(vec["options"])
+    if vec["actions"] is not None:
+        venv.actions = np.array(vec["actions"])
+
+
 class SB3DQNLearner(Learner):
     """DQN-clipped or DQN-scaled (SB3) on flat Catch or flat Pac-Boy.
 
     Args:
         variant: "dqn_clipped" or "dqn_scaled" (also the learner's ``name``).
         env: "catch" or "pac_boy".
-        seed: seeds the network, the training env, replay sampling and exploration, and
-            the evaluation phases.
+        seed: int >= 0. SB3's model gets it as is (its network, training env, replay
+            sampling and exploration); the learner's ``act`` stream and the evaluation
+            phases derive from it (:mod:`baselines.common.seeding`).
         size: Catch screen size N (ignored for Pac-Boy).
         device: torch device of the networks ("cpu", "cuda", ...). Bit-exact continuation
             after :meth:`load` is tested on CPU only.
         eval_epsilon: epsilon of the evaluation policy (see :meth:`evaluate`).
         eval_seed_base: evaluation phase k resets its env with seed ``eval_seed_base + k``
-            (default ``1_000_000 * (seed + 1)``, disjoint from the training seeds).
+            (default :func:`~baselines.common.seeding.default_eval_seed_base`,
+            ``1_000_000 * (seed + 1)``, disjoint from the training seeds).
         num_threads: ``torch.set_num_threads`` value set at construction (1: fastest on a
             small CPU, see the performance notes); None leaves torch's setting alone.
         **hyper_parameters: overrides of :func:`paper_config` (e.g. ``learning_starts=500``).
@@ -237,24 +434,6 @@ class SB3DQNLearner(Learner):
         num_threads: int | None = 1,
         **hyper_parameters: Any,
     ) -> None:
-        self._configure(variant, env, seed, size, device, eval_epsilon, eval_seed_base, num_threads, hyper_parameters)
-        outer = _capture_global_rng(self._cuda)
-        self.model = self._new_model()  # seeds the global RNGs: keep them as ours, give the caller theirs back
-        self._rng_states = _capture_global_rng(self._cuda)
-        _restore_global_rng(outer)
-
-    def _configure(
-        self,
-        variant: str,
-        env: str,
-        seed: int,
-        size: int,
-        device: str,
-        eval_epsilon: float,
-        eval_seed_base: int | None,
-        num_threads: int | None,
-        hyper_parameters: dict[str, Any],
-    ) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
         if not 0.0 <= eval_epsilon <= 1.0:
@@ -266,17 +445,22 @@ class SB3DQNLearner(Learner):
         self.size = int(size)
         self.device = str(device)
         self.eval_epsilon = float(eval_epsilon)
-        self.eval_seed_base = 1_000_000 * (self.seed + 1) if eval_seed_base is None else int(eval_seed_base)
+        self.eval_seed_base = default_eval_seed_base(self.seed) if eval_seed_base is None else int(eval_seed_base)
         self.num_threads = num_threads
         if num_threads is not None:
             torch.set_num_threads(num_threads)
         self._cuda = torch.device(self.device).type == "cuda"
         self._eval_phase = 0
-        self._act_rng = np.random.default_rng([self.seed, _ACT_STREAM])
+        self.streams = SeedStreams(self.seed, STREAMS)
+        self._act_rng = self.streams.generator("act")
         self._fruits: _FruitCounter | None = None
         self._eval_env = self._make_env()
         if env == "pac_boy":
             self._fruits = self._eval_env = _FruitCounter(self._eval_env)
+        outer = _capture_global_rng(self._cuda)
+        self.model = self._new_model()  # seeds the global RNGs: keep them as ours, give the caller theirs back
+        self._rng_states = _capture_global_rng(self._cuda)
+        _restore_global_rng(outer)
 
     def _make_env(self) -> gym.Env:
         if self.env_name == "catch":
@@ -309,6 +493,9 @@ class SB3DQNLearner(Learner):
             target_update_interval=cfg.target_update,
             max_grad_norm=cfg.max_grad_norm,
             policy_kwargs=paper_policy_kwargs(optimizer_class=torch.optim.RMSprop, optimizer_kwargs=optimizer),
+            # the learner's seed itself, not a SeedStreams child: SB3 seeds every stream it
+            # uses (global python / numpy / torch, action space, env) from this one int, so
+            # our run is SB3's run for this seed
             seed=self.seed,
             device=self.device,
             **kwargs,
@@ -366,14 +553,14 @@ class SB3DQNLearner(Learner):
 
         The paper's table gives no evaluation epsilon for DQN; 0.05, as in DQN's Atari
         evaluation protocol, is our documented choice. Phase k resets the (unclipped)
-        evaluation env with seed ``eval_seed_base + k`` and draws its coin flips from a
-        generator seeded by the same number, so a phase depends only on the network and k.
-        Pac-Boy's ``upper_bound`` is the mean fruit count at the start of the completed
-        episodes.
+        evaluation env with seed ``evaluation_seed(eval_seed_base, k)`` and draws its coin
+        flips from ``evaluation_generator`` of that seed, so a phase depends only on the
+        network and k. Pac-Boy's ``upper_bound`` is the mean fruit count at the start of
+        the completed episodes.
         """
-        seed = self.eval_seed_base + self._eval_phase
+        seed = evaluation_seed(self.eval_seed_base, self._eval_phase)
         self._eval_phase += 1
-        rng = np.random.default_rng([seed, _EVAL_STREAM])
+        rng = evaluation_generator(seed)
         num_actions = int(self.model.action_space.n)
 
         def policy(observation: np.ndarray) -> int:
@@ -403,53 +590,67 @@ class SB3DQNLearner(Learner):
                 "num_threads": self.num_threads,
                 "hyper_parameters": dataclasses.asdict(self.config),
             },
-            "env_steps": self.env_steps,
-            "eval_phase": self._eval_phase,
-            "act_rng": self._act_rng.bit_generator.state,
-            "global_rng": self._rng_states,
-            "action_space_rng": self.model.action_space.np_random.bit_generator.state,
-            "train_env": self.model.get_env(),
+            "learner": {
+                "env_steps": self.env_steps,
+                "eval_phase": self._eval_phase,
+                "act_rng": self._act_rng,
+                "global_rng": self._rng_states,  # python / numpy legacy / torch (/ cuda), SB3's streams
+            },
+            "model": _model_state(self.model),
+            "train_env": _train_env_state(self.model.get_env()),
         }
 
     def save(self, path: str | Path) -> None:
-        """Write a checkpoint (one zip file) atomically: a temporary file in the same folder, then a rename."""
-        with tempfile.TemporaryDirectory() as tmp:
-            self.model.save(Path(tmp) / "model.zip")
-            self.model.save_replay_buffer(Path(tmp) / "replay_buffer.pkl")
-            with atomic_writer(path, "wb", make_parents=True) as file, zipfile.ZipFile(file, "w") as archive:
-                archive.writestr("learner.pkl", pickle.dumps(self._state(), protocol=pickle.HIGHEST_PROTOCOL))
-                archive.write(Path(tmp) / "model.zip", "model.zip", zipfile.ZIP_STORED)
-                archive.write(Path(tmp) / "replay_buffer.pkl", "replay_buffer.pkl", zipfile.ZIP_DEFLATED, 1)
+        """Write a checkpoint (one :func:`~baselines.common.checkpoint.save_checkpoint` file, atomically)."""
+        save_checkpoint(path, CHECKPOINT_NAME, self._state())
 
     @classmethod
     def load(cls, path: str | Path, device: str | None = None) -> SB3DQNLearner:
-        """Rebuild a learner written by :meth:`save` (on ``device`` if given, else the saved one)."""
-        with zipfile.ZipFile(path) as archive, tempfile.TemporaryDirectory() as tmp:
-            state = pickle.loads(archive.read("learner.pkl"))
-            if state.get("format") != _FORMAT:
-                raise ValueError(f"{path}: unknown checkpoint format {state.get('format')!r}")
-            archive.extract("model.zip", tmp)
-            archive.extract("replay_buffer.pkl", tmp)
+        """Rebuild a learner written by :meth:`save` (on ``device`` if given, else the saved one).
+
+        A fresh learner is built from the saved config, as the constructor builds one, and
+        the saved state is put into it; nothing in the file is executed.
+
+        Raises:
+            CheckpointError: the file is missing, truncated or corrupted, another learner's,
+                or does not hold a complete state of this learner.
+        """
+        state = load_checkpoint(path, CHECKPOINT_NAME)
+        try:
+            version = state.get("format") if isinstance(state, dict) else None
+            if version != _FORMAT:
+                raise CheckpointError(f"{path}: SB3 DQN state format {version!r}, this code reads {_FORMAT}")
             init = dict(state["init"])
+            hyper_parameters = dict(init.pop("hyper_parameters"))
             if device is not None:
                 init["device"] = device
-            learner = cls.__new__(cls)
-            learner._configure(**init)
-            outer = _capture_global_rng(learner._cuda)
-            # no env here: SB3 would reseed it; the pickled env and _last_obs continue the episode
-            model = learner._model_class.load(Path(tmp) / "model.zip", env=None, device=learner.device)
-            model.set_env(state["train_env"], force_reset=False)
-            model.load_replay_buffer(Path(tmp) / "replay_buffer.pkl")
-            _restore_global_rng(outer)
-        model.action_space.np_random.bit_generator.state = state["action_space_rng"]
-        learner.model = model
-        learner._rng_states = {**_capture_global_rng(learner._cuda), **state["global_rng"]}
-        if not learner._cuda:
-            learner._rng_states.pop("cuda", None)
-        learner.env_steps = state["env_steps"]
-        learner._eval_phase = state["eval_phase"]
-        learner._act_rng.bit_generator.state = state["act_rng"]
+            learner = cls(**init, **hyper_parameters)
+            learner._restore(state)
+        except CheckpointError:
+            raise
+        except (KeyError, IndexError, TypeError, ValueError, AttributeError, RuntimeError) as error:
+            raise CheckpointError(
+                f"{path}: not a complete {CHECKPOINT_NAME} checkpoint ({type(error).__name__}: {error})"
+            ) from error
         return learner
+
+    def _restore(self, state: dict[str, Any]) -> None:
+        """Put a saved state into this freshly built learner (the env first: it shares the action space)."""
+        _load_train_env_state(self.model.get_env(), state["train_env"])
+        _load_model_state(self.model, state["model"])
+        own = state["learner"]
+        self.env_steps = int(own["env_steps"])
+        self._eval_phase = int(own["eval_phase"])
+        self._act_rng.bit_generator.state = own["act_rng"].bit_generator.state
+        rng_states = {**self._rng_states, **own["global_rng"]}  # a CPU checkpoint on CUDA: fresh CUDA states
+        if not self._cuda:
+            rng_states.pop("cuda", None)
+        outer = _capture_global_rng(self._cuda)
+        try:
+            _restore_global_rng(rng_states)  # fails here, not at the next train, on a bad state
+        finally:
+            _restore_global_rng(outer)
+        self._rng_states = rng_states
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -480,7 +681,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    # run the importable module's main, so that checkpoints name baselines.sb3.dqn's classes, not __main__'s
-    from baselines.sb3.dqn import main as _main
-
-    _main()
+    main()

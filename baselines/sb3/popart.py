@@ -17,10 +17,11 @@ magnitude* (NeurIPS 2016, arXiv 1602.07714). Both Q-networks output *normalised*
    ``(y - mu) / sigma``.
 
 The statistics ``popart_mu``, ``popart_nu``, ``popart_sigma`` (0-d float32 tensors) are
-registered buffers of the policy, so ``save`` / ``load`` persist them with the weights
-and they follow the policy's device. They start at ``mu = 0, nu = 1, sigma = 1`` (the
-identity). Greedy actions need no change (argmax is invariant to ``sigma > 0`` affine
-maps); :meth:`PopArtDQN.q_values` gives the unnormalised values.
+registered buffers of the policy, so they are in its ``state_dict`` with the weights (SB3's
+``save`` / ``load``, and the learner's checkpoints) and follow the policy's device. They
+start at ``mu = 0, nu = 1, sigma = 1`` (the identity). Greedy actions need no change
+(argmax is invariant to ``sigma > 0`` affine maps); :meth:`PopArtDQN.q_values` gives the
+unnormalised values.
 
 ``sigma_min`` (default ``1e-4``) keeps ``sigma`` away from 0 when the targets are
 (nearly) constant, e.g. before any reward has been seen: without it the normalised
