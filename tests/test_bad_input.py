@@ -65,8 +65,8 @@ FLAT: dict[str, Callable[[], Any]] = {
     # size 15, not smaller: see test_flat_catch_accepts_every_documented_size
     "catch": lambda: _make_flat("soc_envs/Catch-v0", False, size=15),
     "catch_unwrapped": lambda: _make_flat("soc_envs/Catch-v0", True, size=15),
-    "pac_boy": lambda: _make_flat("soc_envs/PacBoy-v0", False, max_steps=10),
-    "pac_boy_unwrapped": lambda: _make_flat("soc_envs/PacBoy-v0", True, max_steps=10),
+    "pac_boy": lambda: _make_flat("soc_envs/PacBoy-v0", False, max_cycles=10),
+    "pac_boy_unwrapped": lambda: _make_flat("soc_envs/PacBoy-v0", True, max_cycles=10),
 }
 
 
@@ -663,17 +663,17 @@ FALLING_FRUIT_CONFIGS = [
 ]
 CATCH_FLAT_CONFIGS = [
     ({"size": 4}, ValueError, "size must be >= 5, got 4"),
-    ({"max_steps": 0}, ValueError, "max_steps must be >= 1"),
+    ({"max_cycles": 0}, ValueError, "max_cycles must be >= 1"),
     ({"render_mode": "x"}, ValueError, "render_mode must be None or one of"),
     ({"size": "24"}, TypeError, "size must be an int, got str '24'"),
-    ({"max_steps": 2.0}, TypeError, "max_steps must be an int"),
+    ({"max_cycles": 2.0}, TypeError, "max_cycles must be an int"),
 ]
 PAC_BOY_FLAT_CONFIGS = [
     ({"obs_type": "x"}, ValueError, r"obs_type must be one of \('image', 'features'\), got 'x'"),
     ({"fruit_probability": 0}, ValueError, "fruit_probability must be > 0"),
     ({"fruit_probability": 1.5}, ValueError, "fruit_probability must be <= 1"),
     ({"ghost_reward": float("inf")}, ValueError, "ghost_reward must be finite, got inf"),
-    ({"max_steps": 0}, ValueError, "max_steps must be >= 1"),
+    ({"max_cycles": 0}, ValueError, "max_cycles must be >= 1"),
     ({"render_mode": "x"}, ValueError, "render_mode must be None or one of"),
     ({"obs_type": None}, TypeError, "obs_type must be a str"),
     ({"fruit_probability": "0.5"}, TypeError, "fruit_probability must be a number"),

@@ -36,8 +36,8 @@ PARALLEL: dict[str, Callable[[], Any]] = {
 }
 FLAT: dict[str, Callable[[], Any]] = {
     "catch": lambda: CatchFlatEnv(size=10),
-    "pac_boy-features": lambda: PacBoyFlatEnv(obs_type="features", max_steps=40),
-    "pac_boy-image": lambda: PacBoyFlatEnv(max_steps=40),
+    "pac_boy-features": lambda: PacBoyFlatEnv(obs_type="features", max_cycles=40),
+    "pac_boy-image": lambda: PacBoyFlatEnv(max_cycles=40),
 }
 WHEN = ("mid_episode", "episode_ended", "before_reset")
 

@@ -15,11 +15,11 @@ sb3_vec = pytest.importorskip("soc_envs.integrations.sb3_vec")
     ("make_vec", "env_id", "kwargs"),
     [
         (lambda b: sb3_vec.CatchFlatVecEnv(b, size=8), "soc_envs/Catch-v0", {"size": 8}),
-        (lambda b: sb3_vec.PacBoyFlatVecEnv(b, max_steps=40), "soc_envs/PacBoy-v0", {"max_steps": 40}),
+        (lambda b: sb3_vec.PacBoyFlatVecEnv(b, max_cycles=40), "soc_envs/PacBoy-v0", {"max_cycles": 40}),
         (
-            lambda b: sb3_vec.PacBoyFlatVecEnv(b, obs_type="features", max_steps=40),
+            lambda b: sb3_vec.PacBoyFlatVecEnv(b, obs_type="features", max_cycles=40),
             "soc_envs/PacBoy-v0",
-            {"obs_type": "features", "max_steps": 40},
+            {"obs_type": "features", "max_cycles": 40},
         ),
     ],
 )

@@ -41,7 +41,7 @@ from gymnasium import spaces
 from soc_envs import render
 from soc_envs.core import catch, pac_boy, pac_boy_soc
 from soc_envs.core import pac_boy_maze as maze
-from soc_envs.core._validate import check_choice
+from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.catch import CatchConfig
 from soc_envs.core.pac_boy import PacBoyConfig
 from soc_envs.core.rng import BatchUniforms
@@ -130,10 +130,11 @@ class CatchFlatEnv(_FlatEnv):
 
     Args:
         size: N (>= 5; not given: CatchConfig's 24).
-        max_steps: optional truncation in steps (not given: none).
+        max_cycles: optional truncation in steps (not given: none), the name every soc_envs
+            view uses (PettingZoo's); it sets the config's ``max_steps``.
         render_mode: None, "human", "rgb_array" or "ansi".
         config: a whole :class:`~soc_envs.core.catch.CatchConfig` instead of ``size`` and
-            ``max_steps`` (``ValueError`` if both are given); the view plays its ``size``
+            ``max_cycles`` (``ValueError`` if both are given); the view plays its ``size``
             and ``max_steps`` (the SoC fields do not change the flat game).
     """
 
@@ -142,12 +143,14 @@ class CatchFlatEnv(_FlatEnv):
     def __init__(
         self,
         size: int = UNSET,
-        max_steps: int | None = UNSET,
+        max_cycles: int | None = UNSET,
         render_mode: str | None = None,
         config: CatchConfig | None = None,
     ) -> None:
         super().__init__(render_mode)
-        self.config = catch_config(config, size=size, max_steps=max_steps)
+        if max_cycles is not UNSET and max_cycles is not None:
+            check_int("max_cycles", max_cycles, minimum=1)  # the error names the view's parameter
+        self.config = catch_config(config, size=size, max_steps=max_cycles)
         size = self.config.size
         self.observation_space = spaces.Box(0, 1, shape=(1, size, size), dtype=np.uint8)
         self.action_space = spaces.Discrete(catch.NUM_ACTIONS)
@@ -185,8 +188,9 @@ class PacBoyFlatEnv(_FlatEnv):
 
     Args:
         obs_type: "image" or "features".
-        fruit_probability, fruit_reward, ghost_reward, max_steps: see
+        fruit_probability, fruit_reward, ghost_reward: see
             :class:`soc_envs.core.pac_boy.PacBoyConfig`.
+        max_cycles: truncation in steps (the paper's 300), the config's ``max_steps``.
         render_mode: None, "human", "rgb_array" or "ansi".
     """
 
@@ -198,14 +202,14 @@ class PacBoyFlatEnv(_FlatEnv):
         fruit_probability: float = 0.5,
         fruit_reward: float = 1.0,
         ghost_reward: float = -10.0,
-        max_steps: int = 300,
+        max_cycles: int = 300,
         render_mode: str | None = None,
     ) -> None:
         super().__init__(render_mode)
         self.obs_type = check_choice("obs_type", obs_type, ("image", "features"))
         self.config = PacBoyConfig(
             fruit_probability=fruit_probability,
-            max_steps=max_steps,
+            max_steps=check_int("max_cycles", max_cycles, minimum=1),
             fruit_reward=fruit_reward,
             ghost_reward=ghost_reward,
         )

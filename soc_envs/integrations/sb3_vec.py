@@ -99,9 +99,13 @@ class _CoreVecEnv(VecEnv):
 
 
 class CatchFlatVecEnv(_CoreVecEnv):
-    """B flat Catch games: obs uint8[B, 1, N, N], actions int[B] in {0, 1, 2}, the flat reward."""
+    """B flat Catch games: obs uint8[B, 1, N, N], actions int[B] in {0, 1, 2}, the flat reward.
 
-    def __init__(self, num_envs: int, size: int = 24, max_steps: int | None = None) -> None:
+    ``max_cycles`` truncates (None: never), as in every soc_envs view.
+    """
+
+    def __init__(self, num_envs: int, size: int = 24, max_cycles: int | None = None) -> None:
+        max_steps = None if max_cycles is None else check_int("max_cycles", max_cycles, minimum=1)
         self.config = CatchConfig(size=size, max_steps=max_steps)
         obs = spaces.Box(0, 1, shape=(1, size, size), dtype=np.uint8)
         super().__init__(num_envs, obs, spaces.Discrete(catch.NUM_ACTIONS))
@@ -120,11 +124,17 @@ class CatchFlatVecEnv(_CoreVecEnv):
 
 
 class PacBoyFlatVecEnv(_CoreVecEnv):
-    """B flat Pac-Boy games: obs the image uint8[B, 4, 11, 11] or the features uint8[B, 17252]."""
+    """B flat Pac-Boy games: obs the image uint8[B, 4, 11, 11] or the features uint8[B, 17252].
 
-    def __init__(self, num_envs: int, obs_type: str = "image", **config: Any) -> None:
+    ``max_cycles`` truncates (the paper's 300), as in every soc_envs view; ``**config`` are
+    the other :class:`~soc_envs.core.pac_boy.PacBoyConfig` fields.
+    """
+
+    def __init__(self, num_envs: int, obs_type: str = "image", max_cycles: int = 300, **config: Any) -> None:
         self.obs_type = check_choice("obs_type", obs_type, ("image", "features"))
-        self.config = PacBoyConfig(**config)
+        if "max_steps" in config:
+            raise TypeError("the truncation of every soc_envs view is max_cycles= (max_steps is the core's name)")
+        self.config = PacBoyConfig(max_steps=check_int("max_cycles", max_cycles, minimum=1), **config)
         if obs_type == "image":
             obs = spaces.Box(0, 1, shape=(4, maze.HEIGHT, maze.WIDTH), dtype=np.uint8)
         else:
