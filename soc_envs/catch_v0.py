@@ -71,6 +71,14 @@ aggregator : str or Aggregator, default "projection"
 render_mode : {None, "human", "rgb_array", "ansi"}
     ``rgb_array``: ball (orange), paddle (white), the low agent's box (green) and the
     current message (lit square below the screen). ``human`` needs pygame.
+config : CatchConfig or None, default None
+    A whole :class:`soc_envs.core.catch.CatchConfig` instead of the game keywords above
+    (``ValueError`` if both are given; ``max_cycles`` sets its ``max_steps``).
+
+State: ``env.state_dict()`` returns everything that decides the env's future as plain data
+(game state, random streams, live agents, episode flags); ``env.load_state_dict(state)``
+restores it in place, so the env continues bit for bit (a state of another config raises
+``ValueError`` and changes nothing).
 
 Bad input raises before any state changes: ``ValueError`` for an unknown or finished
 agent, a missing action, an action outside its space, a step before ``reset`` or after
