@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import catalogue
 import numpy as np
 import pytest
 from gymnasium import spaces
@@ -447,18 +448,10 @@ def _untied_q_values(env, rng: np.random.Generator, name: str) -> dict[str, np.n
             return actions
 
 
-@pytest.mark.parametrize(
-    ("config", "name"),
-    [
-        ({"action_type": "q_values"}, "sum"),
-        ({"aggregator": "sum"}, "sum"),
-        ({"action_type": "q_values", "aggregator": "max"}, "max"),
-        ({"aggregator": "rank_vote"}, "rank_vote"),
-        ({"action_type": "q_values", "aggregator": "generalized_mean"}, "generalized_mean"),
-    ],
-)
-def test_pac_boy_flat_action_is_the_aggregate_of_the_q_values(config, name):
-    env = pac_boy_v0.parallel_env(**config)
+@pytest.mark.parametrize("config", catalogue.params("q_values"))
+def test_pac_boy_flat_action_is_the_aggregate_of_the_q_values(config):
+    name = config.kwargs().get("aggregator", "sum")  # the sum is the default for Q-values
+    env = config.parallel_env()
     assert type(env.aggregator) is NAMES[name]
     assert env.action_type == "q_values"
     env.reset(seed=11)
@@ -494,11 +487,9 @@ def test_pac_boy_eaten_fruit_agents_no_longer_count():
         assert infos["ghost_0"]["flat_action"] == expected
 
 
-@pytest.mark.parametrize(
-    "config", [{}, {"aggregator": "majority_vote", "action_type": "vote"}, {"obs_type": "one_hot"}]
-)
+@pytest.mark.parametrize("config", catalogue.params("vote"))
 def test_pac_boy_unanimous_vote_is_the_flat_action(config):
-    env = pac_boy_v0.parallel_env(**config)
+    env = config.parallel_env()
     assert type(env.aggregator) is MajorityVote
     assert env.action_space("ghost_1") == spaces.Discrete(4)
     env.reset(seed=3)
@@ -590,15 +581,9 @@ def _tied_flat_actions(env_fn, seed: int, steps: int) -> list[int]:
     return out
 
 
-@pytest.mark.parametrize(
-    "env_fn",
-    [
-        lambda: pac_boy_v0.parallel_env(action_type="q_values", max_cycles=15),
-        lambda: catch_v0.parallel_env(size=6, bbox=5, aggregator="max"),
-    ],
-    ids=["pac_boy", "catch"],
-)
-def test_same_seed_same_tie_breaks_through_the_env(env_fn):
+@pytest.mark.parametrize("config", catalogue.params("ties"))
+def test_same_seed_same_tie_breaks_through_the_env(config):
+    env_fn = config.parallel_env
     first = _tied_flat_actions(env_fn, 21, 40)
     assert first == _tied_flat_actions(env_fn, 21, 40)
     assert first != _tied_flat_actions(env_fn, 22, 40)

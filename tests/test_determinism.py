@@ -2,40 +2,15 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any
-
+import catalogue
 import numpy as np
 import pytest
 from gymnasium import spaces
 
-from soc_envs import catch_v0, falling_fruit_v0, fruit_collection_v0, pac_boy_v0
-from soc_envs.aggregators import ActionProduct, MajorityVote, MaxQ, Projection, SumQ
 from soc_envs.core import catch, pac_boy
 from soc_envs.core.rng import BatchUniforms, generators_from_seeds
 
-ENV_CASES: dict[str, Callable[[], Any]] = {
-    "catch-24": lambda: catch_v0.parallel_env(size=24),
-    "catch-84": lambda: catch_v0.parallel_env(size=84),
-    "catch-24-epsilon": lambda: catch_v0.parallel_env(size=24, aggregator=Projection(epsilon=0.2)),
-    "catch-84-penalty-epsilon": lambda: catch_v0.parallel_env(
-        size=84, asi=1, comm_penalty=0.01, aggregator=Projection(epsilon=0.2)
-    ),
-    "catch-24-sum-epsilon": lambda: catch_v0.parallel_env(size=24, aggregator=SumQ(epsilon=0.2)),
-    "pac-boy-index": lambda: pac_boy_v0.parallel_env(obs_type="index"),
-    "pac-boy-one-hot": lambda: pac_boy_v0.parallel_env(obs_type="one_hot"),
-    "pac-boy-vote-epsilon": lambda: pac_boy_v0.parallel_env(aggregator=MajorityVote(epsilon=0.2)),
-    "pac-boy-sum-epsilon": lambda: pac_boy_v0.parallel_env(obs_type="one_hot", aggregator=SumQ(epsilon=0.2)),
-    "fruits-5-sum": lambda: fruit_collection_v0.parallel_env(num_fruits=5),
-    "fruits-3-max-epsilon": lambda: fruit_collection_v0.parallel_env(num_fruits=3, aggregator=MaxQ(epsilon=0.3)),
-    "fruits-axes-epsilon": lambda: fruit_collection_v0.parallel_env(
-        decomposition="axes", aggregator=ActionProduct((3, 3), fruit_collection_v0.AXES_TABLE, epsilon=0.3)
-    ),
-    "falling-acyclic": lambda: falling_fruit_v0.parallel_env(),
-    "falling-cyclic-epsilon": lambda: falling_fruit_v0.parallel_env(
-        decomposition="cyclic", aggregator=ActionProduct((3, 3), falling_fruit_v0.FLAT_TABLE, epsilon=0.3)
-    ),
-}
+DETERMINISM = catalogue.params("determinism")  # every env, with and without aggregator exploration
 
 
 def random_action(space: spaces.Space, rng: np.random.Generator):
@@ -84,38 +59,38 @@ def same(a, b) -> bool:
     return True
 
 
-@pytest.mark.parametrize("case", list(ENV_CASES))
+@pytest.mark.parametrize("config", DETERMINISM)
 @pytest.mark.parametrize("seed", [0, 7, 123456789])
-def test_same_seed_same_episode(case, seed):
-    first = play(ENV_CASES[case](), seed, action_seed=seed + 1)
-    second = play(ENV_CASES[case](), seed, action_seed=seed + 1)
+def test_same_seed_same_episode(config, seed):
+    first = play(config.parallel_env(), seed, action_seed=seed + 1)
+    second = play(config.parallel_env(), seed, action_seed=seed + 1)
     assert len(first) > 1
     assert_same(first, second)
 
 
-@pytest.mark.parametrize("case", list(ENV_CASES))
-def test_one_env_reseeded_repeats_itself(case):
-    env = ENV_CASES[case]()
+@pytest.mark.parametrize("config", DETERMINISM)
+def test_one_env_reseeded_repeats_itself(config):
+    env = config.parallel_env()
     first = play(env, 42, action_seed=1)
     play(env, 5, action_seed=2)
     assert_same(first, play(env, 42, action_seed=1))
 
 
-@pytest.mark.parametrize("case", list(ENV_CASES))
-def test_unseeded_resets_continue_deterministically(case):
+@pytest.mark.parametrize("config", DETERMINISM)
+def test_unseeded_resets_continue_deterministically(config):
     def episodes(env) -> list:
         return [play(env, 11, action_seed=0), *(play(env, None, action_seed=k) for k in range(1, 4))]
 
-    a, b = episodes(ENV_CASES[case]()), episodes(ENV_CASES[case]())
+    a, b = episodes(config.parallel_env()), episodes(config.parallel_env())
     assert_same(a, b)
     # the streams went on: later episodes do not all repeat the first reset
     assert not all(same(a[0][0], ep[0]) for ep in a[1:])
 
 
 def test_different_seeds_give_different_pac_boy_episodes():
-    first = play(ENV_CASES["pac-boy-index"](), 0, action_seed=0)
+    first = play(catalogue.get("pac-boy").parallel_env(), 0, action_seed=0)
     for seed in (1, 2, 3):
-        other = play(ENV_CASES["pac-boy-index"](), seed, action_seed=0)
+        other = play(catalogue.get("pac-boy").parallel_env(), seed, action_seed=0)
         assert set(first[0][0]) != set(other[0][0])  # different fruit, so different live agents
         assert not same(first, other)
 
@@ -123,7 +98,7 @@ def test_different_seeds_give_different_pac_boy_episodes():
 def test_different_seeds_give_different_catch_episodes():
     starts = set()
     for seed in range(20):
-        env = catch_v0.parallel_env(size=24)
+        env = catalogue.get("catch-24").parallel_env()
         observations, _ = env.reset(seed=seed)
         starts.add(int(np.argmax(observations["high_0"][0, 0])))  # the ball's column
     assert len(starts) > 5
@@ -143,8 +118,8 @@ def test_aggregator_stream_does_not_shift_the_game():
             path.append(env.state_arrays.ghosts.copy())
         return path
 
-    plain = ghosts(pac_boy_v0.parallel_env(), 0)
-    noisy = ghosts(pac_boy_v0.parallel_env(aggregator=MajorityVote(epsilon=0.2)), 1)
+    plain = ghosts(catalogue.get("pac-boy").parallel_env(), 0)
+    noisy = ghosts(catalogue.get("pac-boy-vote-epsilon").parallel_env(), 1)
     n = min(len(plain), len(noisy))
     assert n > 5
     for x, y in zip(plain[:n], noisy[:n], strict=True):
@@ -153,7 +128,7 @@ def test_aggregator_stream_does_not_shift_the_game():
 
 def test_envs_are_their_cores_at_batch_size_one():
     for seed in (0, 3):
-        env = pac_boy_v0.parallel_env(aggregator=MajorityVote(epsilon=0.2))
+        env = catalogue.get("pac-boy-vote-epsilon").parallel_env()
         env.reset(seed=seed)
         u = BatchUniforms(generators_from_seeds([seed]))
         s = pac_boy.reset(env.config, u)
@@ -167,7 +142,7 @@ def test_envs_are_their_cores_at_batch_size_one():
             s = pac_boy.step(env.config, s, np.array([flat]), u).state
         np.testing.assert_array_equal(env.state_arrays.fruits, s.fruits)
 
-        cenv = catch_v0.parallel_env(size=30, bbox=9)
+        cenv = catalogue.get("catch-30-bbox9").parallel_env()
         cenv.reset(seed=seed)
         cs = catch.reset(cenv.config, BatchUniforms(generators_from_seeds([seed])))
         for name in ("ball_x", "ball_y", "paddle_x", "t"):

@@ -164,27 +164,6 @@ def test_same_seed_same_curve_and_weights(kind):
 
 
 @pytest.mark.parametrize("kind", sorted(LEARNERS))
-def test_save_load_continues_exactly(kind, tmp_path: Path):
-    uninterrupted, interrupted = LEARNERS[kind](), LEARNERS[kind]()
-    for learner in (uninterrupted, interrupted):
-        learner.train(257)  # mid-episode and, at asi=2, mid-interval
-        learner.evaluate(50)
-    path = tmp_path / "checkpoint.ckpt"
-    interrupted.save(path)
-    del interrupted
-    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.ckpt"]  # the temp file was renamed
-    resumed = type(uninterrupted).load(path)
-    for learner in (uninterrupted, resumed):
-        learner.train(300)
-    _assert_same_state(uninterrupted, resumed)
-    assert uninterrupted.evaluate(100) == resumed.evaluate(100)
-    obs = uninterrupted.env.reset(seed=0)[0]
-    assert uninterrupted.act(obs) == resumed.act(obs)
-    with pytest.raises(CheckpointError, match="checkpoint"):
-        (FlatDQNCatch if kind == "soc" else SoCDQNCatch).load(path)
-
-
-@pytest.mark.parametrize("kind", sorted(LEARNERS))
 def test_a_checkpoint_is_json_and_arrays_and_a_bad_one_raises(kind, tmp_path: Path):
     learner = LEARNERS[kind]()
     learner.train(60)
@@ -201,18 +180,6 @@ def test_a_checkpoint_is_json_and_arrays_and_a_bad_one_raises(kind, tmp_path: Pa
             cls.load(path)
     with pytest.raises(CheckpointError, match="no such checkpoint"):
         cls.load(tmp_path / "missing.ckpt")
-
-
-def test_evaluation_never_touches_training_streams():
-    a, b = LEARNERS["soc"](), LEARNERS["soc"]()
-    a.train(100)
-    a.evaluate(200)
-    a.train(100)
-    b.train(200)
-    assert _same_weights(a, b)
-    assert a.agents["high_0"].buffer.state_dict()["arrays"]["rewards"].tolist() == (
-        b.agents["high_0"].buffer.state_dict()["arrays"]["rewards"].tolist()
-    )
 
 
 # -- the Catch config, the streams and the evaluation ------------------------------------------
@@ -394,12 +361,14 @@ def test_every_pixel_reaches_the_q_values(size):
 
 # Random play scores about -0.91 on Catch 24 (4.5% catches). Budgets measured on the 2-core
 # development machine with the paper's hyper-parameters (docs/learners_dqn.md).
+@pytest.mark.slow
 def test_soc_beats_random_on_catch_24_within_12_epochs():
     learner = SoCDQNCatch(size=24, seed=1)
     learner.train(12_000)
     assert learner.evaluate(2_000).score > -0.75
 
 
+@pytest.mark.slow
 def test_flat_beats_random_on_catch_24_within_70_epochs():
     # Flat DQN needs the whole screen and takes off late, at a point that moves with the CPU:
     # float kernels differ between CPU models, so trajectories diverge after a few thousand

@@ -26,8 +26,8 @@ SMOKE = {
     "aggregator_comparison.py": (["--smoke"], "majority_vote"),
     "custom_decomposition.py": (["--smoke"], "Passed Parallel API test"),
     "torchrl_catch.py": (["--smoke"], "TorchRL DQN, Catch 24x24"),
-    # without ray[rllib] (the main test environment) it says how to install it and exits 0
-    "rllib_ppo.py": (["--smoke"], ""),
+    # one PPO iteration; without ray[rllib] (the main test environment) see test_example_runs
+    "rllib_ppo.py": (["--smoke"], "iter   1  env steps"),
 }
 NOT_SMOKED = {"compare_flat_dqn_sb3.py"}  # writes docs/results/; the learners issue's tests cover its parts
 
@@ -54,4 +54,17 @@ def test_example_runs(script, tmp_path):
         check=False,
     )
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
+    if script == "rllib_ppo.py" and (missing := _rllib_import_error()) is not None:
+        # it says, in exactly one line, why it cannot run and where the install line is, and exits 0
+        assert result.stdout == (
+            f"ray[rllib] is not installed ({missing}); see this script's docstring for the install line\n"
+        )
+        return
     assert expected in result.stdout, result.stdout[-2000:]
+
+
+def _rllib_import_error() -> str | None:
+    """The ImportError that ``import ray, ray.rllib`` raises in a fresh interpreter, or None if it imports."""
+    code = "try:\n    import ray, ray.rllib\nexcept ImportError as e:\n    print(e)\nelse:\n    print()\n"
+    probe = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    return probe.stdout.strip() or None

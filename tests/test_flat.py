@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import catalogue
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -11,26 +12,21 @@ import soc_envs  # noqa: F401 - registers the envs
 from soc_envs import pac_boy_v0
 from soc_envs.core import pac_boy_soc
 
-FLAT_CASES = [
-    ("soc_envs/Catch-v0", {}),
-    ("soc_envs/Catch-v0", {"size": 84}),
-    ("soc_envs/PacBoy-v0", {}),
-    ("soc_envs/PacBoy-v0", {"obs_type": "features"}),
-]
+FLAT_CASES = catalogue.flat_params("check")
 
 
-@pytest.mark.parametrize(("env_id", "kwargs"), FLAT_CASES)
-def test_gymnasium_check_env(env_id, kwargs):
+@pytest.mark.parametrize("config", FLAT_CASES)
+def test_gymnasium_check_env(config):
     for mode in (None, "rgb_array", "ansi"):
-        env = gym.make(env_id, render_mode=mode, **kwargs)
+        env = gym.make(config.gym_id, **config.kwargs(render_mode=mode))
         gym_check_env(env.unwrapped, skip_render_check=mode is None)
         env.close()
 
 
-@pytest.mark.parametrize(("env_id", "kwargs"), FLAT_CASES)
-def test_sb3_check_env(env_id, kwargs):
+@pytest.mark.parametrize("config", FLAT_CASES)
+def test_sb3_check_env(config):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    sb3_checker.check_env(gym.make(env_id, **kwargs).unwrapped, warn=True)
+    sb3_checker.check_env(gym.make(config.gym_id, **config.kwargs()).unwrapped, warn=True)
 
 
 def test_catch_flat_spaces_and_episode():

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
+import catalogue
 import numpy as np
 import pytest
 from gymnasium import spaces
 
-from soc_envs import catch_v0, pac_boy_v0
 from soc_envs.integrations.wrappers import FixedInfoKeys, LiveActionsOnly, PadReset, filler_observation
 
 
 def test_live_actions_only_drops_finished_agents():
-    par = pac_boy_v0.parallel_env()
+    par = catalogue.get("pac-boy").parallel_env()
     env = LiveActionsOnly(par)
     env.reset(seed=0)
     assert env.agents is par.agents and env.possible_agents == par.possible_agents
@@ -26,7 +26,7 @@ def test_live_actions_only_drops_finished_agents():
 
 
 def test_pad_reset_covers_every_agent_with_a_filler():
-    env = PadReset(pac_boy_v0.parallel_env(obs_type="one_hot"))
+    env = PadReset(catalogue.get("pac-boy-one-hot").parallel_env())
     observations, infos = env.reset(seed=0)
     assert list(observations) == list(infos) == env.possible_agents
     absent = [a for a in env.possible_agents if a not in env.agents]
@@ -49,15 +49,15 @@ def test_filler_observation_rejects_other_spaces():
 
 def test_fixed_info_keys_same_keys_at_reset_and_step():
     env = FixedInfoKeys(
-        catch_v0.parallel_env(size=6), {"high_0": {"decision_step": False}, "low_0": {"flat_reward": 0.0}}
+        catalogue.get("catch-6").parallel_env(), {"high_0": {"decision_step": False}, "low_0": {"flat_reward": 0.0}}
     )
     _, infos = env.reset(seed=0)
     assert infos == {"high_0": {"decision_step": True}, "low_0": {"flat_reward": 0.0}}
     _, _, _, _, infos = env.step({"high_0": 0, "low_0": 1})
     assert set(infos["high_0"]) == {"decision_step"} and set(infos["low_0"]) == {"flat_reward"}
     with pytest.raises(ValueError, match="unknown"):
-        FixedInfoKeys(catch_v0.parallel_env(), {"ghost_0": {}})
+        FixedInfoKeys(catalogue.get("catch-24").parallel_env(), {"ghost_0": {}})
     with pytest.raises(TypeError, match="mappings"):
-        FixedInfoKeys(catch_v0.parallel_env(), {"high_0": 1})
+        FixedInfoKeys(catalogue.get("catch-24").parallel_env(), {"high_0": 1})
     with pytest.raises(TypeError, match="ParallelEnv"):
-        LiveActionsOnly(catch_v0.env())
+        LiveActionsOnly(catalogue.get("catch-24").env_fn())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import catalogue
 import numpy as np
 import pytest
 from gymnasium import spaces
@@ -53,6 +54,18 @@ def adjacent(a: int, b: int) -> bool:
 )
 def test_pac_boy_env_invariants(seed, action_seed, obs_type, action_type, fruit_probability):
     env = pac_boy_v0.parallel_env(obs_type=obs_type, action_type=action_type, fruit_probability=fruit_probability)
+    check_pac_boy_episode(env, seed, action_seed)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("config", catalogue.params("invariants", "pac_boy"))
+def test_pac_boy_env_invariants_on_the_catalogue(config, seed):
+    check_pac_boy_episode(config.parallel_env(), seed, action_seed=seed + 10)
+
+
+def check_pac_boy_episode(env, seed: int, action_seed: int) -> None:
+    """One episode of random play from ``reset(seed=seed)``, every invariant checked at every step."""
+    max_cycles = env.max_cycles
     rng = np.random.default_rng(action_seed)
     observations, infos = env.reset(seed=seed)
     assert set(observations) == set(infos) == set(env.agents)
@@ -96,9 +109,9 @@ def test_pac_boy_env_invariants(seed, action_seed, obs_type, action_type, fruit_
             assert rewards[agent] == 1.0 and terminations[agent]
         for agent in set(agents) - eaten - {"ghost_0", "ghost_1"}:
             assert rewards[agent] == 0.0
-        ended = not after.fruits.any() or after.t[0] >= 300
+        ended = not after.fruits.any() or after.t[0] >= max_cycles
         assert all(terminations.values()) == (not after.fruits.any())
-        assert all(truncations.values()) == (after.fruits.any() and after.t[0] >= 300)
+        assert all(truncations.values()) == (after.fruits.any() and after.t[0] >= max_cycles)
         now = set(env.agents)
         assert now <= set(agents)
         if ended:
@@ -107,8 +120,8 @@ def test_pac_boy_env_invariants(seed, action_seed, obs_type, action_type, fruit_
             assert set(agents) - now == eaten
             assert not any(terminations[a] or truncations[a] for a in now)
         left |= set(agents) - now
-        assert steps <= 300
-    assert steps == 300 or not env.state_arrays.fruits.any()
+        assert steps <= max_cycles
+    assert steps == max_cycles or not env.state_arrays.fruits.any()
 
 
 # -- Pac-Boy, the core at B = 1 ------------------------------------------------------------
@@ -173,17 +186,28 @@ def catch_settings(draw):
 @SETTINGS
 @given(kwargs=catch_settings(), seed=SEEDS, action_seed=ACTION_SEEDS)
 def test_catch_env_invariants(kwargs, seed, action_seed):
-    env = catch_v0.parallel_env(**kwargs)
+    check_catch_episode(catch_v0.parallel_env(**kwargs), seed, action_seed)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("config", catalogue.params("invariants", "catch"))
+def test_catch_env_invariants_on_the_catalogue(config, seed):
+    check_catch_episode(config.parallel_env(), seed, action_seed=seed + 10)
+
+
+def check_catch_episode(env, seed: int, action_seed: int) -> None:
+    """One episode of random play from ``reset(seed=seed)``, every invariant checked at every step."""
+    config = env.config
     rng = np.random.default_rng(action_seed)
-    size, bbox = kwargs["size"], kwargs["bbox"]
-    penalty = kwargs["comm_penalty"]
+    size, bbox = config.size, config.bbox
+    penalty = config.comm_penalty
     messages = 3 if penalty is None else 4
     assert env.observation_space("high_0").shape == (1, size, size)
     assert env.observation_space("low_0").shape == (bbox * bbox + messages,)
     observations, infos = env.reset(seed=seed)
     assert infos["high_0"]["decision_step"] is True
     decision = True
-    length = size - 1 if kwargs["max_cycles"] is None else min(size - 1, kwargs["max_cycles"])
+    length = size - 1 if config.max_steps is None else min(size - 1, config.max_steps)
     for t in range(1, length + 1):
         assert env.agents == ["high_0", "low_0"]
         for agent, obs in observations.items():
@@ -200,10 +224,10 @@ def test_catch_env_invariants(kwargs, seed, action_seed):
         assert flat in (-1.0, 0.0, 1.0)
         # the low agent: flat reward, plus the bonus exactly when it followed the message it saw
         followed = infos["low_0"]["flat_action"] == seen and seen != SILENT
-        expected_low = flat + kwargs["comm_reward"] * followed
+        expected_low = flat + config.comm_reward * followed
         assert rewards["low_0"] == pytest.approx(expected_low, abs=1e-6)
         assert rewards["low_0"] == pytest.approx(flat, abs=1e-6) or rewards["low_0"] == pytest.approx(
-            flat + kwargs["comm_reward"], abs=1e-6
+            flat + config.comm_reward, abs=1e-6
         )
         # the high agent: the flat reward, minus the penalty at non-silent decisions
         sent = infos["low_0"]["message"]
@@ -213,15 +237,15 @@ def test_catch_env_invariants(kwargs, seed, action_seed):
             assert sent == seen
         charged = penalty is not None and decision and sent != SILENT
         assert rewards["high_0"] == pytest.approx(flat - (penalty or 0.0) * charged, abs=1e-6)
-        assert 1 <= infos["high_0"]["interval_length"] <= kwargs["asi"]
+        assert 1 <= infos["high_0"]["interval_length"] <= config.asi
         done = t == length
         landed = t == size - 1
         assert terminations == {"high_0": landed, "low_0": landed}
         assert truncations == {"high_0": done and not landed, "low_0": done and not landed}
         assert flat == 0.0 or landed
-        assert infos["high_0"]["interval_end"] == (done or t % kwargs["asi"] == 0)
+        assert infos["high_0"]["interval_end"] == (done or t % config.asi == 0)
         decision = infos["high_0"]["decision_step"]
-        assert decision == (not done and t % kwargs["asi"] == 0)
+        assert decision == (not done and t % config.asi == 0)
     for agent, obs in observations.items():
         assert_in_space(obs, env.observation_space(agent), agent)
     assert env.agents == []

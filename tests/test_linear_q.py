@@ -53,26 +53,6 @@ def test_updates_equal_the_dense_semi_gradient(num_envs):
     np.testing.assert_allclose(learner.weights, weights, rtol=0, atol=1e-12)
 
 
-def test_save_load_continues_bit_for_bit(tmp_path):
-    kwargs = {"seed": 1, "epsilon_anneal_steps": 10_000}  # epsilon still annealing at the save
-    straight = LinearQPacBoy(**kwargs)
-    straight.train(2500)
-    straight.evaluate(500)
-    straight.train(2500)
-    expected = straight.evaluate(1000)
-
-    first = LinearQPacBoy(**kwargs)
-    first.train(2500)
-    first.evaluate(500)
-    first.save(tmp_path / "linear.ckpt")
-    resumed = LinearQPacBoy.load(tmp_path / "linear.ckpt")
-    resumed.train(2500)
-    assert resumed.evaluate(1000) == expected
-    assert np.array_equal(resumed.weights, straight.weights)
-    assert (resumed.env_steps, resumed.eval_phase, resumed.epsilon_schedule) == (5000, 2, straight.epsilon_schedule)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["linear.ckpt"]
-
-
 @pytest.mark.parametrize("seed", [0, 1])
 def test_improves_over_a_random_policy(seed):
     # A CI-sized budget with a shorter anneal (the paper's 1 -> 0 over 150k is far slower).

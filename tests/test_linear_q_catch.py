@@ -73,26 +73,6 @@ def test_one_update_is_the_semi_gradient_of_the_active_features():
     np.testing.assert_allclose(learner.weights, expected, rtol=0, atol=1e-15)
 
 
-def test_save_load_continues_bit_for_bit(tmp_path):
-    kwargs = {"seed": 2, "epsilon_anneal_steps": 5000}  # still annealing at the save
-    straight = LinearQCatch(**kwargs)
-    straight.train(1011)  # stops mid-episode
-    straight.evaluate(300)
-    straight.train(1500)
-    expected = straight.evaluate(500)
-
-    first = LinearQCatch(**kwargs)
-    first.train(1011)
-    first.evaluate(300)
-    first.save(tmp_path / "linear.ckpt")
-    resumed = LinearQCatch.load(tmp_path / "linear.ckpt")
-    resumed.train(1500)
-    assert resumed.evaluate(500) == expected
-    assert np.array_equal(resumed.weights, straight.weights)
-    assert (resumed.env_steps, resumed.eval_phase) == (2511, 2)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["linear.ckpt"]
-
-
 def test_improves_over_a_random_policy_on_catch_24():
     # Measured (seeds 0-2): -0.54, -0.57, -0.55 after 20k steps, -0.22 to -0.33 after 100k; random -0.91.
     learner = LinearQCatch(size=24, seed=0)

@@ -10,20 +10,13 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import catalogue
 import numpy as np
 import pytest
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from soc_envs import catch_v0, pac_boy_v0
 from soc_envs.integrations.multi_agent import ALL, MultiAgentAdapter, agent_group
-
-ENVS = {
-    "catch": lambda: catch_v0.parallel_env(size=10, asi=3),
-    "catch_truncated": lambda: catch_v0.parallel_env(size=10, asi=2, max_cycles=4),
-    "pac_boy": lambda: pac_boy_v0.parallel_env(obs_type="one_hot", max_cycles=80),
-    "pac_boy_index": lambda: pac_boy_v0.parallel_env(max_cycles=40),
-}
 
 
 def play(env: MultiAgentAdapter, seed: int, rng: np.random.Generator):
@@ -51,9 +44,9 @@ def play(env: MultiAgentAdapter, seed: int, rng: np.random.Generator):
             return
 
 
-@pytest.mark.parametrize("name", sorted(ENVS))
-def test_contract_over_random_episodes(name):
-    env = MultiAgentAdapter(ENVS[name]())
+@pytest.mark.parametrize("config", catalogue.params("rllib"))
+def test_contract_over_random_episodes(config):
+    env = MultiAgentAdapter(config.parallel_env())
     rng = np.random.default_rng(0)
     for space in env.action_spaces.values():
         space.seed(0)
@@ -65,7 +58,7 @@ def test_contract_over_random_episodes(name):
 
 
 def test_spaces_cover_possible_agents_not_first_reset():
-    par = pac_boy_v0.parallel_env(obs_type="one_hot")
+    par = catalogue.get("pac-boy-one-hot").parallel_env()
     env = MultiAgentAdapter(par)
     obs, _ = env.reset(seed=0)
     assert len(obs) < 77  # an episode starts with only some fruit agents...
@@ -76,19 +69,20 @@ def test_spaces_cover_possible_agents_not_first_reset():
 
 
 def test_float_observations_and_passthrough():
-    env = MultiAgentAdapter(catch_v0.parallel_env(size=10))
+    env = MultiAgentAdapter(catalogue.get("catch-10").parallel_env())
     obs, _ = env.reset(seed=0)
     assert obs["high_0"].dtype == np.float32 and obs["high_0"].shape == (1, 10, 10)
-    raw = MultiAgentAdapter(pac_boy_v0.parallel_env(), float_observations=False)
+    raw = MultiAgentAdapter(catalogue.get("pac-boy").parallel_env(), float_observations=False)
     obs, _ = raw.reset(seed=0)
     assert raw.observation_spaces["fruit_0"] == spaces.Discrete(76)
     assert all(raw.observation_spaces[a].contains(o) for a, o in obs.items())
 
 
 def test_catch_high_agent_acts_only_on_decision_steps_and_keeps_its_rewards():
-    asi, size = 3, 10
-    env = MultiAgentAdapter(catch_v0.parallel_env(size=size, asi=asi))
-    twin = catch_v0.parallel_env(size=size, asi=asi)
+    config = catalogue.get("catch-10-asi3")
+    asi, size = config.kwargs()["asi"], config.kwargs()["size"]
+    env = MultiAgentAdapter(config.parallel_env())
+    twin = config.parallel_env()
     twin.reset(seed=5)
     rng = np.random.default_rng(1)
     obs, _ = env.reset(seed=5)
@@ -117,7 +111,7 @@ def test_catch_high_agent_acts_only_on_decision_steps_and_keeps_its_rewards():
 
 
 def test_pac_boy_eaten_fruit_agent_leaves_after_its_terminal_step():
-    env = MultiAgentAdapter(pac_boy_v0.parallel_env(obs_type="one_hot"))
+    env = MultiAgentAdapter(catalogue.get("pac-boy-one-hot").parallel_env())
     rng = np.random.default_rng(0)
     obs, _ = env.reset(seed=3)
     gone: set[str] = set()
@@ -203,7 +197,7 @@ def test_agent_joining_mid_episode_gets_an_observation():
 def test_same_seed_same_episode():
     outs = []
     for _ in range(2):
-        env = MultiAgentAdapter(pac_boy_v0.parallel_env(obs_type="one_hot", max_cycles=30))
+        env = MultiAgentAdapter(catalogue.get("pac-boy-one-hot-30-cycles").parallel_env())
         rng = np.random.default_rng(7)
         record = []
         obs, _ = env.reset(seed=11)
@@ -221,8 +215,8 @@ def test_bad_input():
     with pytest.raises(TypeError, match="ParallelEnv"):
         MultiAgentAdapter(object())
     with pytest.raises(TypeError, match="callable"):
-        MultiAgentAdapter(catch_v0.parallel_env(), acts_next=3)
-    env = MultiAgentAdapter(catch_v0.parallel_env(size=6))
+        MultiAgentAdapter(catalogue.get("catch-24").parallel_env(), acts_next=3)
+    env = MultiAgentAdapter(catalogue.get("catch-6").parallel_env())
     with pytest.raises(ValueError, match="reset"):
         env.step({"high_0": 0, "low_0": 0})
     env.reset(seed=0)

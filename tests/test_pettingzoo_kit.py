@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import types
 
+import catalogue
 import pettingzoo
 import pytest
 from pettingzoo.test import (
@@ -20,52 +21,23 @@ from pettingzoo.test import (
 import soc_envs  # noqa: F401 - registers the envs
 from soc_envs import catch_v0, falling_fruit_v0, fruit_collection_v0, pac_boy_v0
 
-CATCH_CONFIGS = [
-    {},
-    {"size": 5, "bbox": 5},
-    {"size": 48},
-    {"size": 84, "asi": 4},
-    {"comm_penalty": 0.01, "asi": 1},
-    {"aggregator": "sum"},
-]
-PAC_BOY_CONFIGS = [
-    {},
-    {"obs_type": "one_hot"},
-    {"action_type": "q_values"},
-    {"aggregator": "rank_vote", "obs_type": "one_hot"},
-    {"max_cycles": 20},
-]
-FRUIT_COLLECTION_CONFIGS = [
-    {},
-    {"num_fruits": 5},
-    {"decomposition": "axes"},
-    {"num_fruits": 3, "aggregator": "majority_vote", "size": 4},
-    {"num_fruits": 2, "max_cycles": None},
-]
-FALLING_FRUIT_CONFIGS = [{}, {"decomposition": "cyclic"}, {"width": 5, "height": 3, "reach": 1, "max_cycles": 1}]
-CASES = (
-    [(catch_v0, c) for c in CATCH_CONFIGS]
-    + [(pac_boy_v0, c) for c in PAC_BOY_CONFIGS]
-    + [(fruit_collection_v0, c) for c in FRUIT_COLLECTION_CONFIGS]
-    + [(falling_fruit_v0, c) for c in FALLING_FRUIT_CONFIGS]
-)
-IDS = [f"{m.__name__.split('.')[-1]}-{c}" for m, c in CASES]
+KIT = catalogue.params("kit")  # every env, several configurations each
 
 
-@pytest.mark.parametrize(("module", "config"), CASES, ids=IDS)
-def test_parallel_api(module, config):
-    parallel_api_test(module.parallel_env(**config), num_cycles=400)
+@pytest.mark.parametrize("config", KIT)
+def test_parallel_api(config):
+    parallel_api_test(config.parallel_env(), num_cycles=400)
 
 
-@pytest.mark.parametrize(("module", "config"), CASES, ids=IDS)
-def test_aec_api(module, config):
-    api_test(module.env(**config), num_cycles=400)
+@pytest.mark.parametrize("config", KIT)
+def test_aec_api(config):
+    api_test(config.env_fn(), num_cycles=400)
 
 
-@pytest.mark.parametrize(("module", "config"), CASES, ids=IDS)
-def test_seed(module, config):
-    seed_test(functools.partial(module.env, **config), num_cycles=200)
-    parallel_seed_test(functools.partial(module.parallel_env, **config), num_cycles=200)
+@pytest.mark.parametrize("config", KIT)
+def test_seed(config):
+    seed_test(config.env_fn, num_cycles=200)
+    parallel_seed_test(config.parallel_env, num_cycles=200)
 
 
 @pytest.mark.parametrize("module", [catch_v0, pac_boy_v0, fruit_collection_v0, falling_fruit_v0])
@@ -101,9 +73,9 @@ def test_max_cycles_fruit_collection_with_many_fruits():
     max_cycles_test(many)
 
 
-@pytest.mark.parametrize(("module", "config"), CASES, ids=IDS)
-def test_state(module, config):
-    state_test(module.env(**config), module.parallel_env(**config))
+@pytest.mark.parametrize("config", KIT)
+def test_state(config):
+    state_test(config.env_fn(), config.parallel_env())
 
 
 @pytest.mark.parametrize(

@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
+import catalogue
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import soc_envs  # noqa: F401
-from soc_envs import catch_v0, pac_boy_v0, render
+from soc_envs import render
 from soc_envs.core import pac_boy_maze as maze
 
 
 def test_catch_rgb_shows_ball_paddle_box_and_message():
-    env = catch_v0.parallel_env(size=24, render_mode="rgb_array")
+    env = catalogue.get("catch-24").parallel_env(render_mode="rgb_array")
     env.reset(seed=5)
     env.step({"high_0": 2, "low_0": 1})
     frame = env.render()
@@ -31,7 +32,7 @@ def test_catch_rgb_shows_ball_paddle_box_and_message():
 
 
 def test_catch_ansi():
-    env = catch_v0.parallel_env(size=6, bbox=5, render_mode="ansi")
+    env = catalogue.get("catch-6-bbox5").parallel_env(render_mode="ansi")
     env.reset(seed=0)
     text = env.render()
     rows = text.splitlines()
@@ -40,7 +41,7 @@ def test_catch_ansi():
 
 
 def test_pac_boy_rgb_and_ansi_match_the_state():
-    env = pac_boy_v0.parallel_env(render_mode="rgb_array")
+    env = catalogue.get("pac-boy").parallel_env(render_mode="rgb_array")
     env.reset(seed=2)
     frame = env.render()
     assert frame.shape == (11 * render.CELL, 11 * render.CELL, 3) and frame.dtype == np.uint8
@@ -54,26 +55,26 @@ def test_pac_boy_rgb_and_ansi_match_the_state():
     expected = {(int(maze.CELL_Y[cell]), int(maze.CELL_X[cell])) for cell in fruit_cells}
     ghost_cells = {(int(maze.CELL_Y[g]), int(maze.CELL_X[g])) for g in state.ghosts[0]}
     assert lit_cells == expected - ghost_cells
-    text = pac_boy_v0.parallel_env(render_mode="ansi")
+    text = catalogue.get("pac-boy").parallel_env(render_mode="ansi")
     text.reset(seed=2)
     grid = text.render()
     assert grid.count("#") == 45 and grid.count("P") == 1
     assert grid.count("*") == len(expected - ghost_cells)
 
 
-@pytest.mark.parametrize("module", [catch_v0, pac_boy_v0])
-def test_human_mode_runs_headless(module):
+@pytest.mark.parametrize("config", catalogue.params("render"))
+def test_human_mode_runs_headless(config):
     pytest.importorskip("pygame")
-    env = module.parallel_env(render_mode="human")
+    env = config.parallel_env(render_mode="human")
     env.reset(seed=0)
     assert env.render() is None
     env.close()
     env.close()
 
 
-@pytest.mark.parametrize("env_id", ["soc_envs/Catch-v0", "soc_envs/PacBoy-v0"])
-def test_flat_views_render(env_id):
-    env = gym.make(env_id, render_mode="rgb_array")
+@pytest.mark.parametrize("config", catalogue.flat_params("render"))
+def test_flat_views_render(config):
+    env = gym.make(config.gym_id, **config.kwargs(render_mode="rgb_array"))
     env.reset(seed=0)
     frame = env.render()
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
@@ -81,4 +82,4 @@ def test_flat_views_render(env_id):
 
 def test_render_before_reset_is_an_error():
     with pytest.raises(ValueError, match="before reset"):
-        catch_v0.parallel_env(render_mode="rgb_array").render()
+        catalogue.get("catch-24").parallel_env(render_mode="rgb_array").render()

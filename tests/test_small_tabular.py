@@ -7,7 +7,6 @@ import warnings
 import numpy as np
 import pytest
 
-from baselines.common.checkpoint import CheckpointError
 from baselines.common.training_schedule import CyclicParallelWarning, make_schedule
 from baselines.tabular.small_examples import FallingFruitQ, FruitCollectionQ, shortest_tour
 from soc_envs import falling_fruit_v0, fruit_collection_v0
@@ -202,20 +201,6 @@ def test_same_seed_same_learning_and_exact_resume(name, tmp_path):
     for key, table in straight.q_tables().items():
         np.testing.assert_array_equal(loaded.q_tables()[key], table)
     assert loaded.env_steps == straight.env_steps == 2_000
-
-
-def test_load_refuses_a_damaged_or_foreign_checkpoint(tmp_path):
-    falling = FallingFruitQ(seed=0, num_envs=2, lr_decay=0.8)
-    falling.train(100)
-    path = tmp_path / "falling.ckpt"
-    falling.save(path)
-    with pytest.raises(CheckpointError, match="'falling_fruit_q' checkpoint, not 'fruit_q'"):
-        FruitCollectionQ.load(path)
-    data = path.read_bytes()
-    path.write_bytes(data[:-40])  # the zip's directory is at the end
-    with pytest.raises(CheckpointError, match="truncated or corrupted") as error:
-        FallingFruitQ.load(path)
-    assert str(path) in str(error.value) and "\n" not in str(error.value)
 
 
 def test_numpy_scalar_settings_are_stored_as_python_values(tmp_path):

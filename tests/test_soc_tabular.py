@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import zipfile
-
 import numpy as np
 import pytest
 
-from baselines.common.checkpoint import CheckpointError
 from baselines.common.evaluation import evaluate_parallel
 from baselines.linear.pac_boy import LinearQPacBoy
 from baselines.tabular.soc_pac_boy import SoCTabularPacBoy
@@ -114,49 +111,6 @@ def test_evaluation_phases_are_reseeded_and_leave_training_alone():
     c = SoCTabularPacBoy(seed=1)
     c.fruit_q[...], c.ghost_q[...] = a.fruit_q, a.ghost_q
     assert c.evaluate(1500) == first
-
-
-def test_save_load_continues_bit_for_bit(tmp_path):
-    kwargs = {"seed": 4, "num_envs": 4}
-    straight = SoCTabularPacBoy(**kwargs)
-    straight.pretrain("both", 1000)
-    straight.train(5000)
-    straight.evaluate(1000)
-    straight.train(5000)
-    expected = straight.evaluate(2000)
-
-    first = SoCTabularPacBoy(**kwargs)
-    first.pretrain("both", 1000)
-    first.train(5000)
-    first.evaluate(1000)
-    path = tmp_path / "soc.ckpt"
-    first.save(path)
-    del first
-    resumed = SoCTabularPacBoy.load(path)
-    resumed.train(5000)
-    assert resumed.evaluate(2000) == expected
-    assert (resumed.env_steps, resumed.eval_phase, resumed.pretrain_steps) == (10_000, 2, 1000)
-    assert np.array_equal(resumed.fruit_q, straight.fruit_q) and np.array_equal(resumed.ghost_q, straight.ghost_q)
-    for name in ("pacboy", "ghosts", "fruits", "t"):
-        assert np.array_equal(getattr(resumed._train.state, name), getattr(straight._train.state, name))
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["soc.ckpt"]  # the temp file was renamed away
-
-
-def test_load_refuses_another_learner_and_a_damaged_file(tmp_path):
-    LinearQPacBoy(seed=0).save(tmp_path / "linear.ckpt")
-    with pytest.raises(CheckpointError, match="'linear' checkpoint"):
-        SoCTabularPacBoy.load(tmp_path / "linear.ckpt")
-    learner = SoCTabularPacBoy(seed=0, num_envs=2)
-    learner.pretrain("ghosts", 20)
-    learner.train(20)
-    path = tmp_path / "soc.ckpt"
-    learner.save(path)
-    assert zipfile.is_zipfile(path)  # the checkpoint format: JSON and .npy arrays, no pickle
-    data = path.read_bytes()
-    path.write_bytes(data[: len(data) // 2])
-    with pytest.raises(CheckpointError, match="truncated or corrupted") as error:
-        SoCTabularPacBoy.load(path)
-    assert str(path) in str(error.value)
 
 
 def test_numpy_scalar_settings_are_stored_as_python_values(tmp_path):

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import copy
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
 
-from baselines.common.checkpoint import CheckpointError
 from baselines.dqn.agent import DQNConfig
 from baselines.dqn.catch import FlatDQNCatch
 from baselines.dqn.networks import PaperQNetwork
@@ -117,32 +115,6 @@ def test_one_seed_follows_flat_dqn_to_float32_rounding():
     for a, b in zip(seed_weights(ours, 0), flat.agent.online.state_dict().values(), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
     assert ours.agent.updates == flat.agent.updates and ours.agent.steps == flat.agent.steps
-
-
-def test_multiseed_save_load_continues_exactly(tmp_path: Path):
-    uninterrupted, interrupted = _learners(0, 2), _learners(0, 2)
-    for learner in (uninterrupted, interrupted):
-        learner.train(257)
-        learner.evaluate(50)
-    path = tmp_path / "seeds.ckpt"
-    interrupted.save(path)
-    resumed = FlatDQNCatchSeeds.load(path)
-    for learner in (uninterrupted, resumed):
-        learner.train(300)
-    for i in range(2):
-        pairs = zip(seed_weights(uninterrupted, i), seed_weights(resumed, i), strict=True)
-        assert all(torch.equal(a, b) for a, b in pairs)
-    assert torch.equal(uninterrupted.agent.target_params, resumed.agent.target_params)
-    assert uninterrupted.evaluate(100) == resumed.evaluate(100)
-    obs = uninterrupted.envs[0].reset(seed=0)[0]
-    np.testing.assert_array_equal(uninterrupted.act(obs), resumed.act(obs))
-    assert uninterrupted.act(obs, explore=True).shape == (2,)
-    with pytest.raises(CheckpointError, match="'flat_dqn_seeds' checkpoint, not 'flat_dqn'"):
-        FlatDQNCatch.load(path)
-    data = path.read_bytes()
-    path.write_bytes(data[: len(data) // 2])
-    with pytest.raises(CheckpointError, match="truncated or corrupted"):
-        FlatDQNCatchSeeds.load(path)
 
 
 def test_seed_s_of_a_stack_has_flat_dqns_streams_and_evaluation_seeds():

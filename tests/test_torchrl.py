@@ -9,6 +9,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import catalogue
 import pytest
 
 pytest.importorskip("torchrl")
@@ -16,7 +17,6 @@ pytest.importorskip("torchrl")
 import torch  # noqa: E402
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
-from soc_envs import catch_v0, pac_boy_v0  # noqa: E402
 from soc_envs.integrations.torchrl import make_torchrl_env  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "torchrl_catch.py"
@@ -30,21 +30,13 @@ def load_example():
     return module
 
 
-@pytest.mark.parametrize(
-    "make",
-    [
-        lambda: catch_v0.parallel_env(size=10),
-        lambda: catch_v0.parallel_env(size=10, comm_penalty=0.01, asi=1),
-        lambda: pac_boy_v0.parallel_env(obs_type="one_hot", max_cycles=30),
-        lambda: pac_boy_v0.parallel_env(obs_type="one_hot", action_type="q_values", max_cycles=30),
-    ],
-)
-def test_check_env_specs(make):
-    check_env_specs(make_torchrl_env(make(), seed=0))
+@pytest.mark.parametrize("config", catalogue.params("torchrl"))
+def test_check_env_specs(config):
+    check_env_specs(make_torchrl_env(config.parallel_env(), seed=0))
 
 
 def test_groups_and_catch_info():
-    env = make_torchrl_env(catch_v0.parallel_env(size=10), seed=0)
+    env = make_torchrl_env(catalogue.get("catch-10").parallel_env(), seed=0)
     assert env.group_map == {"high": ["high_0"], "low": ["low_0"]}
     rollout = env.rollout(9, break_when_any_done=False)  # one episode: N - 1 steps
     decisions = rollout["next", "high", "info", "decision_step"][:, 0]
@@ -53,7 +45,7 @@ def test_groups_and_catch_info():
 
 
 def test_pac_boy_mask_tracks_live_fruit_agents():
-    par = pac_boy_v0.parallel_env(obs_type="one_hot", max_cycles=60)
+    par = catalogue.get("pac-boy-one-hot-60-cycles").parallel_env()
     env = make_torchrl_env(par, seed=3)
     assert {g: len(a) for g, a in env.group_map.items()} == {"fruit": 75, "ghost": 2}
     td = env.reset(seed=3)
@@ -73,11 +65,11 @@ def test_pac_boy_mask_tracks_live_fruit_agents():
 
 def test_make_torchrl_env_rejects_bad_input():
     with pytest.raises(ValueError, match="one_hot"):
-        make_torchrl_env(pac_boy_v0.parallel_env())  # Discrete observations
+        make_torchrl_env(catalogue.get("pac-boy").parallel_env())  # Discrete observations
     with pytest.raises(ValueError, match="use_mask"):
-        make_torchrl_env(catch_v0.parallel_env(), use_mask=False)
+        make_torchrl_env(catalogue.get("catch-24").parallel_env(), use_mask=False)
     with pytest.raises(TypeError, match="ParallelEnv"):
-        make_torchrl_env(catch_v0.env())  # the AEC view
+        make_torchrl_env(catalogue.get("catch-24").env_fn())  # the AEC view
 
 
 @pytest.mark.slow

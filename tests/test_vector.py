@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import catalogue
 import numpy as np
 import pytest
 
-from soc_envs import catch_v0, pac_boy_v0
+from soc_envs import catch_v0
 from soc_envs.vector import CatchVectorEnv, PacBoyVectorEnv
 
 
@@ -22,8 +23,9 @@ def run_single_catch(seed, message_actions, low_actions, steps, **config):
     return trace
 
 
-@pytest.mark.parametrize("config", [{"size": 8, "asi": 2}, {"size": 24, "comm_penalty": 0.01, "asi": 1}])
-def test_catch_vector_equals_single_envs(config):
+@pytest.mark.parametrize("entry", catalogue.params("vector", "catch"))
+def test_catch_vector_equals_single_envs(entry):
+    config = entry.kwargs()
     b, steps = 4, 60
     rng = np.random.default_rng(0)
     messages = rng.integers(0, 3, size=(steps, b))
@@ -48,12 +50,13 @@ def test_catch_vector_equals_single_envs(config):
                 np.testing.assert_array_equal(obs["low_0"][i], step[1])
 
 
-@pytest.mark.parametrize("aggregator", ["majority_vote", "sum"])
-def test_pac_boy_vector_equals_single_envs(aggregator):
+@pytest.mark.parametrize("entry", catalogue.params("vector", "pac_boy"))
+def test_pac_boy_vector_equals_single_envs(entry):
     b, steps = 3, 400
     rng = np.random.default_rng(1)
-    vec = PacBoyVectorEnv(b, aggregator=aggregator, max_cycles=120)
-    singles = [pac_boy_v0.parallel_env(aggregator=aggregator, max_cycles=120) for _ in range(b)]
+    vec = PacBoyVectorEnv(b, **entry.kwargs())
+    singles = [entry.parallel_env() for _ in range(b)]
+    aggregator = entry.kwargs()["aggregator"]
     obs, infos = vec.reset(seed=[5, 9, 2])
     for env, seed in zip(singles, [5, 9, 2], strict=True):
         env.reset(seed=seed)

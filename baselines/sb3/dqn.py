@@ -70,6 +70,7 @@ from baselines.common.seeding import SeedStreams, default_eval_seed_base, evalua
 from baselines.dqn.paper_table import BY_ENV, CATCH, PAC_BOY, PaperDQNSettings
 from baselines.sb3.extractors import paper_policy_kwargs
 from baselines.sb3.popart import PopArtDQN
+from soc_envs.core._validate import check_int
 
 VARIANTS = ("dqn_clipped", "dqn_scaled")
 ENVS = ("catch", "pac_boy")
@@ -526,8 +527,8 @@ class SB3DQNLearner(Learner):
         Raises:
             ValueError: if ``steps`` is negative or not a multiple of ``train_freq``.
         """
-        steps = int(steps)
-        if steps < 0 or steps % self.config.train_freq:
+        steps = check_int("steps", steps, minimum=0)
+        if steps % self.config.train_freq:
             raise ValueError(f"steps must be a multiple of train_freq={self.config.train_freq} and >= 0, got {steps}")
         with self._own_streams():
             self.model.learn(steps, reset_num_timesteps=False, log_interval=None)
@@ -558,6 +559,7 @@ class SB3DQNLearner(Learner):
         network and k. Pac-Boy's ``upper_bound`` is the mean fruit count at the start of
         the completed episodes.
         """
+        steps = check_int("steps", steps, minimum=0)
         seed = evaluation_seed(self.eval_seed_base, self._eval_phase)
         self._eval_phase += 1
         rng = evaluation_generator(seed)
