@@ -32,21 +32,20 @@ the shared :func:`~baselines.common.seeding.evaluation_seed` /
 :func:`~baselines.common.seeding.evaluation_generator`.
 
 Checkpoints (:meth:`~SB3DQNLearner.save`) are one :mod:`baselines.common.checkpoint` file
-(JSON and ``.npy`` arrays, no pickle): the policy's and the optimiser's ``state_dict``,
-the replay buffer's arrays, the model's counters and ``_last_obs``, the training env
-mid-episode (the flat env's ``state_dict``, the wrappers' counters and flags, the
-``DummyVecEnv`` buffers), the action space's generator, the global RNG states and the
-learner's own streams. :meth:`~SB3DQNLearner.load` builds a fresh learner from the saved
-config, as the constructor does, and puts that state back; on CPU, training after
-``load`` equals training without the interruption bit for bit (tested).
+(JSON and ``.npy`` arrays, no pickle; :mod:`baselines.sb3.state` takes SB3's pieces
+apart): the policy's and the optimiser's ``state_dict``, the replay buffer's arrays, the
+model's counters and ``_last_obs``, the training env mid-episode (the flat env's
+``state_dict``, the wrappers' counters and flags, the ``DummyVecEnv`` buffers), the action
+space's generator, the global RNG states and the learner's own streams.
+:meth:`~SB3DQNLearner.load` builds a fresh learner from the saved config, as the
+constructor does, and puts that state back; on CPU, training after ``load`` equals
+training without the interruption bit for bit (tested).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import random
-from collections import deque
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -56,7 +55,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker
 from stable_baselines3 import DQN
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -70,6 +68,15 @@ from baselines.common.seeding import SeedStreams, default_eval_seed_base, evalua
 from baselines.dqn.paper_table import BY_ENV, CATCH, PAC_BOY, PaperDQNSettings
 from baselines.sb3.extractors import paper_policy_kwargs
 from baselines.sb3.popart import PopArtDQN
+from baselines.sb3.state import (
+    capture_global_rng,
+    load_model_state,
+    load_train_env_state,
+    model_state,
+    restore_global_rng,
+    train_env_state,
+)
+from baselines.sb3.wrappers import ClippedReward, FruitCounter
 from soc_envs.core._validate import check_int
 
 VARIANTS = ("dqn_clipped", "dqn_scaled")
@@ -167,36 +174,6 @@ def paper_config(env: str, **overrides: Any) -> SB3DQNConfig:
     return dataclasses.replace(base, **overrides)
 
 
-class ClippedReward(gym.RewardWrapper):
-    """Clip every reward to ``[low, high]`` (the training env of DQN-clipped; no state of its own).
-
-    Args:
-        env: the env to wrap.
-        low, high: the bounds.
-    """
-
-    def __init__(self, env: gym.Env, low: float = -1.0, high: float = 1.0) -> None:
-        super().__init__(env)
-        self.low, self.high = float(low), float(high)
-
-    def reward(self, reward: float) -> float:
-        """The clipped reward."""
-        return min(max(float(reward), self.low), self.high)
-
-
-class _FruitCounter(gym.Wrapper):
-    """Records the number of fruits at every reset of a flat Pac-Boy env (for ``upper_bound``)."""
-
-    def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
-        self.starts: list[int] = []
-
-    def reset(self, **kwargs: Any) -> tuple[Any, dict]:
-        obs, info = self.env.reset(**kwargs)
-        self.starts.append(int(info["active_agents"][:-2].sum()))  # 75 fruit flags, then the 2 ghosts
-        return obs, info
-
-
 class StepEpsilonMixin:
     """Makes a DQN's epsilon a function of its total env steps (``epsilon_schedule(num_timesteps)``)."""
 
@@ -214,192 +191,6 @@ class ClippedDQN(StepEpsilonMixin, DQN):
 
 class ScaledDQN(StepEpsilonMixin, PopArtDQN):
     """Pop-Art DQN with the step-based epsilon (the model of DQN-scaled)."""
-
-
-def _capture_global_rng(cuda: bool) -> dict[str, Any]:
-    states = {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
-    if cuda:
-        states["cuda"] = torch.cuda.get_rng_state_all()
-    return states
-
-
-def _restore_global_rng(states: dict[str, Any]) -> None:
-    random.setstate(states["python"])
-    np.random.set_state(states["numpy"])
-    torch.set_rng_state(states["torch"])
-    if "cuda" in states:
-        torch.cuda.set_rng_state_all(states["cuda"])
-
-
-# --- the checkpoint state of the SB3 pieces, as plain data ----------------------------------
-# What SB3's training loop reads back from the model, within and across learn calls
-# (_last_* are None before the first learn; the rest of the model is rebuilt from the config).
-_MODEL_COUNTERS = (
-    "num_timesteps",
-    "_n_updates",
-    "_n_calls",
-    "_episode_num",
-    "_total_timesteps",
-    "_num_timesteps_at_start",
-    "_current_progress_remaining",
-    "exploration_rate",
-)
-_MODEL_ARRAYS = ("_last_obs", "_last_episode_starts", "_last_original_obs")
-_EPISODE_BUFFERS = ("ep_info_buffer", "ep_success_buffer")  # deques of plain dicts / bools
-_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
-# Every wrapper the training env has, by type, and the attributes that make up its state.
-# A wrapper not listed makes save fail, rather than a checkpoint silently missing its state.
-_WRAPPER_FIELDS: dict[type, tuple[str, ...]] = {
-    Monitor: (
-        "t_start",
-        "rewards",
-        "needs_reset",
-        "episode_returns",
-        "episode_lengths",
-        "episode_times",
-        "total_steps",
-        "current_reset_info",
-    ),
-    ClippedReward: (),
-    OrderEnforcing: ("_has_reset",),
-    PassiveEnvChecker: (
-        "checked_reset",
-        "checked_step",
-        "checked_render",
-        "close_called",
-        "checked_data_reuse",
-        "_previous_data",
-    ),
-}
-
-
-def _copy_into(target: np.ndarray, value: Any, what: str) -> None:
-    """``target[...] = value`` when shape and dtype match, else ``ValueError``."""
-    value = np.asarray(value)
-    if value.shape != target.shape or value.dtype != target.dtype:
-        saved, expected = f"{value.dtype}{list(value.shape)}", f"{target.dtype}{list(target.shape)}"
-        raise ValueError(f"{what} is {saved}, this learner's is {expected}")
-    target[...] = value
-
-
-def _replay_state(buffer: Any) -> dict[str, Any]:
-    """Position, fullness and the filled rows of every array of an SB3 ``ReplayBuffer``."""
-    filled = buffer.buffer_size if buffer.full else buffer.pos  # the rest is still np.zeros, as in a fresh buffer
-    names = [name for name in _BUFFER_ARRAYS if getattr(buffer, name, None) is not None]
-    arrays = {name: getattr(buffer, name)[:filled] for name in names}
-    return {"pos": int(buffer.pos), "full": bool(buffer.full), "arrays": arrays}
-
-
-def _load_replay_state(buffer: Any, state: dict[str, Any]) -> None:
-    pos, full = int(state["pos"]), bool(state["full"])
-    if not 0 <= pos < buffer.buffer_size:
-        raise ValueError(f"replay position {pos} outside a buffer of {buffer.buffer_size}")
-    filled = buffer.buffer_size if full else pos
-    names = [name for name in _BUFFER_ARRAYS if getattr(buffer, name, None) is not None]
-    if sorted(state["arrays"]) != sorted(names):
-        raise ValueError(f"replay arrays {sorted(state['arrays'])}, expected {sorted(names)}")
-    for name in names:
-        _copy_into(getattr(buffer, name)[:filled], state["arrays"][name], f"replay {name}")
-    buffer.pos, buffer.full = pos, full
-
-
-def _as_list(values: deque | None) -> list | None:
-    return None if values is None else list(values)
-
-
-def _model_state(model: DQN) -> dict[str, Any]:
-    """Weights, optimiser, counters, replay buffer and action-space generator of an SB3 DQN."""
-    return {
-        # q_net and q_net_target, and for DQN-scaled the Pop-Art statistics (buffers of the policy)
-        "policy": model.policy.state_dict(),
-        "optimizer": model.policy.optimizer.state_dict(),
-        "counters": {name: getattr(model, name) for name in _MODEL_COUNTERS},
-        "arrays": {name: getattr(model, name) for name in _MODEL_ARRAYS},
-        "episode_buffers": {name: _as_list(getattr(model, name)) for name in _EPISODE_BUFFERS},
-        "action_space_rng": model.action_space.np_random,
-        "replay_buffer": _replay_state(model.replay_buffer),
-    }
-
-
-def _load_model_state(model: DQN, state: dict[str, Any]) -> None:
-    model.policy.load_state_dict(state["policy"])  # strict: every tensor, no other
-    model.policy.optimizer.load_state_dict(state["optimizer"])
-    for name in _MODEL_COUNTERS:
-        setattr(model, name, state["counters"][name])
-    for name in _MODEL_ARRAYS:
-        value = state["arrays"][name]
-        setattr(model, name, None if value is None else np.array(value))
-    if model._last_obs is not None and model._last_obs.shape != (model.n_envs, *model.observation_space.shape):
-        raise ValueError(f"_last_obs of shape {model._last_obs.shape} does not fit {model.observation_space}")
-    for name, saved in state["episode_buffers"].items():
-        if name not in _EPISODE_BUFFERS:
-            raise ValueError(f"unknown model buffer {name!r}")
-        setattr(model, name, None if saved is None else deque(saved, maxlen=model._stats_window_size))
-    model.action_space.np_random.bit_generator.state = state["action_space_rng"].bit_generator.state
-    _load_replay_state(model.replay_buffer, state["replay_buffer"])
-
-
-def _wrappers(env: gym.Env) -> tuple[list[gym.Wrapper], gym.Env]:
-    """The wrappers of ``env``, outermost first, and the unwrapped env."""
-    chain = []
-    while isinstance(env, gym.Wrapper):
-        chain.append(env)
-        env = env.env
-    return chain, env
-
-
-def _train_env_state(venv: DummyVecEnv) -> dict[str, Any]:
-    """A one-env ``DummyVecEnv`` mid-episode: the flat env's state, the wrappers' fields, the vec buffers.
-
-    Raises:
-        TypeError: a wrapper without a recipe in ``_WRAPPER_FIELDS``.
-    """
-    (outer,) = venv.envs
-    chain, flat = _wrappers(outer)
-    wrappers = []
-    for wrapper in chain:
-        fields = _WRAPPER_FIELDS.get(type(wrapper))
-        if fields is None:
-            raise TypeError(f"no checkpoint recipe for the training env's {type(wrapper).__name__} wrapper")
-        wrappers.append({"type": type(wrapper).__name__, "fields": {name: getattr(wrapper, name) for name in fields}})
-    return {
-        "env": flat.state_dict(),
-        "wrappers": wrappers,
-        "vec_env": {
-            "buf_obs": [venv.buf_obs[key] for key in venv.keys],
-            "buf_dones": venv.buf_dones,
-            "buf_rews": venv.buf_rews,
-            "buf_infos": venv.buf_infos,
-            "reset_infos": venv.reset_infos,
-            "seeds": venv._seeds,  # the seed of the next reset: set by SB3's seeding until the first one
-            "options": venv._options,
-            "actions": getattr(venv, "actions", None),  # set by the first step
-        },
-    }
-
-
-def _load_train_env_state(venv: DummyVecEnv, state: dict[str, Any]) -> None:
-    (outer,) = venv.envs
-    chain, flat = _wrappers(outer)
-    saved = state["wrappers"]
-    if [type(w).__name__ for w in chain] != [entry["type"] for entry in saved]:
-        raise ValueError(f"training env wrappers {[entry['type'] for entry in saved]}, this learner's {chain}")
-    flat.load_state_dict(state["env"])
-    for wrapper, entry in zip(chain, saved, strict=True):
-        fields = _WRAPPER_FIELDS[type(wrapper)]
-        if sorted(entry["fields"]) != sorted(fields):
-            raise ValueError(f"{entry['type']} fields {sorted(entry['fields'])}, expected {sorted(fields)}")
-        for name in fields:
-            setattr(wrapper, name, entry["fields"][name])
-    vec = state["vec_env"]
-    for key, value in zip(venv.keys, vec["buf_obs"], strict=True):
-        _copy_into(venv.buf_obs[key], value, "buf_obs")
-    _copy_into(venv.buf_dones, vec["buf_dones"], "buf_dones")
-    _copy_into(venv.buf_rews, vec["buf_rews"], "buf_rews")
-    venv.buf_infos, venv.reset_infos = list(vec["buf_infos"]), list(vec["reset_infos"])
-    venv._seeds, venv._options = list(vec["seeds"]), list(vec["options"])
-    if vec["actions"] is not None:
-        venv.actions = np.array(vec["actions"])
 
 
 class SB3DQNLearner(Learner):
@@ -454,14 +245,14 @@ class SB3DQNLearner(Learner):
         self._eval_phase = 0
         self.streams = SeedStreams(self.seed, STREAMS)
         self._act_rng = self.streams.generator("act")
-        self._fruits: _FruitCounter | None = None
+        self._fruits: FruitCounter | None = None
         self._eval_env = self._make_env()
         if env == "pac_boy":
-            self._fruits = self._eval_env = _FruitCounter(self._eval_env)
-        outer = _capture_global_rng(self._cuda)
+            self._fruits = self._eval_env = FruitCounter(self._eval_env)
+        outer = capture_global_rng(self._cuda)
         self.model = self._new_model()  # seeds the global RNGs: keep them as ours, give the caller theirs back
-        self._rng_states = _capture_global_rng(self._cuda)
-        _restore_global_rng(outer)
+        self._rng_states = capture_global_rng(self._cuda)
+        restore_global_rng(outer)
 
     def _make_env(self) -> gym.Env:
         if self.env_name == "catch":
@@ -508,13 +299,13 @@ class SB3DQNLearner(Learner):
     @contextmanager
     def _own_streams(self) -> Iterator[None]:
         """Swap the learner's global RNG states in (and the caller's back out afterwards)."""
-        outer = _capture_global_rng(self._cuda)
-        _restore_global_rng(self._rng_states)
+        outer = capture_global_rng(self._cuda)
+        restore_global_rng(self._rng_states)
         try:
             yield
         finally:
-            self._rng_states = _capture_global_rng(self._cuda)
-            _restore_global_rng(outer)
+            self._rng_states = capture_global_rng(self._cuda)
+            restore_global_rng(outer)
 
     @property
     def training_epsilon(self) -> float:
@@ -598,8 +389,8 @@ class SB3DQNLearner(Learner):
                 "act_rng": self._act_rng,
                 "global_rng": self._rng_states,  # python / numpy legacy / torch (/ cuda), SB3's streams
             },
-            "model": _model_state(self.model),
-            "train_env": _train_env_state(self.model.get_env()),
+            "model": model_state(self.model),
+            "train_env": train_env_state(self.model.get_env()),
         }
 
     def save(self, path: str | Path) -> None:
@@ -638,8 +429,8 @@ class SB3DQNLearner(Learner):
 
     def _restore(self, state: dict[str, Any]) -> None:
         """Put a saved state into this freshly built learner (the env first: it shares the action space)."""
-        _load_train_env_state(self.model.get_env(), state["train_env"])
-        _load_model_state(self.model, state["model"])
+        load_train_env_state(self.model.get_env(), state["train_env"])
+        load_model_state(self.model, state["model"])
         own = state["learner"]
         self.env_steps = int(own["env_steps"])
         self._eval_phase = int(own["eval_phase"])
@@ -647,11 +438,11 @@ class SB3DQNLearner(Learner):
         rng_states = {**self._rng_states, **own["global_rng"]}  # a CPU checkpoint on CUDA: fresh CUDA states
         if not self._cuda:
             rng_states.pop("cuda", None)
-        outer = _capture_global_rng(self._cuda)
+        outer = capture_global_rng(self._cuda)
         try:
-            _restore_global_rng(rng_states)  # fails here, not at the next train, on a bad state
+            restore_global_rng(rng_states)  # fails here, not at the next train, on a bad state
         finally:
-            _restore_global_rng(outer)
+            restore_global_rng(outer)
         self._rng_states = rng_states
 
 
