@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import pytest
@@ -67,3 +68,17 @@ def test_no_readable_checkpoint_restarts_the_run(finished, capsys):
     run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke"), progress=False)
     assert "has no readable checkpoint for its 2 epochs; restarting it" in capsys.readouterr().err
     assert _rows(folder) == reference
+
+
+def test_paper_budget_refuses_a_dirty_checkout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Paper-budget results come from a clean commit unless --allow-dirty, which config.json records."""
+    from baselines.bench import runner
+
+    monkeypatch.setattr(runner, "git_commit", lambda: "abc123+dirty")
+    with pytest.raises(ValueError, match="uncommitted changes"):
+        runner.run_experiment("fruit1", tmp_path / "refused", budget="paper", seeds=1, progress=False)
+    assert not (tmp_path / "refused").exists()  # refused before anything is written
+    # the smoke budget is not meant for docs/: a dirty tree is fine there
+    runner.run_experiment("fruit1", tmp_path / "smoke", budget="smoke", seeds=1, progress=False)
+    config = json.loads((tmp_path / "smoke" / "config.json").read_text())
+    assert config["git_commit"] == "abc123+dirty" and config["allow_dirty"] is False

@@ -327,7 +327,33 @@ def test_comm_penalty_reports_comm_prob():
     plain = SoCDQNCatch(size=24, seed=0, config=QUICK)
     plain.train(100)
     assert plain.evaluate(100).extra["comm_prob"] == 1.0
-    assert EVAL_EPSILON == 0.05
+
+
+def test_evaluation_is_greedy_by_default_and_eval_epsilon_is_checked() -> None:
+    """One evaluation policy for the suite (greedy); another epsilon is a checked keyword."""
+    assert EVAL_EPSILON == 0.0
+    for cls in (SoCDQNCatch, FlatDQNCatch):
+        assert cls(size=24, seed=0, config=QUICK).eval_epsilon == 0.0
+        with pytest.raises(ValueError, match="eval_epsilon"):
+            cls(size=24, seed=0, config=QUICK, eval_epsilon=1.5)
+    greedy = FlatDQNCatch(size=24, seed=0, config=QUICK)
+    random_play = FlatDQNCatch(size=24, seed=0, config=QUICK, eval_epsilon=1.0)
+    # same weights, so the two evaluations differ only by the exploration
+    assert greedy.evaluate(5000).score != random_play.evaluate(5000).score
+
+
+def test_config_as_a_dict_of_fields() -> None:
+    """Experiments pass DQN configs as JSON dicts: the same learner as with the DQNConfig."""
+    from_dict = FlatDQNCatch(size=24, seed=3, config=dataclasses.asdict(QUICK))
+    from_config = FlatDQNCatch(size=24, seed=3, config=QUICK)
+    assert from_dict.config == from_config.config
+    from_dict.train(300)
+    from_config.train(300)
+    assert from_dict.evaluate(200) == from_config.evaluate(200)
+    with pytest.raises(TypeError, match="momentun"):
+        FlatDQNCatch(size=24, seed=0, config={"momentun": 0.0})
+    with pytest.raises(TypeError, match="DQNConfig"):
+        SoCDQNCatch(size=24, seed=0, config=[("momentum", 0.0)])
 
 
 # -- smoke runs and learning --------------------------------------------------------------------

@@ -2,7 +2,7 @@
 
 soc-bench list
 soc-bench run EXPERIMENT [--budget smoke|quick|paper] [--seeds N] [--out DIR] [--jobs J]
-[--device cpu|cuda] [--backend local|ray] [--ray-address ADDR]
+[--device cpu|cuda] [--backend local|ray] [--ray-address ADDR] [--allow-dirty]
 soc-bench plot DIR
 soc-bench report DIR
 soc-bench speed [--json] [--quick] [--seconds S] [--only REGEX] [--in-process]
@@ -74,6 +74,7 @@ def _run(args: argparse.Namespace) -> int:
         backend=args.backend,
         ray_address=args.ray_address,
         progress=not args.no_progress,
+        allow_dirty=args.allow_dirty,
     )
     try:
         figure = _plot(out)
@@ -119,6 +120,9 @@ def _main(argv: list[str] | None) -> int:
     run.add_argument("--backend", choices=BACKENDS, default="local")
     run.add_argument("--ray-address", default=None, help="ray.init(address=...) for --backend ray")
     run.add_argument("--no-progress", action="store_true", help="no progress bars")
+    run.add_argument(
+        "--allow-dirty", action="store_true", help="run the paper budget from a checkout with uncommitted changes"
+    )
     for name in ("plot", "report"):
         sub = commands.add_parser(name, help=f"{name} a results folder")
         sub.add_argument("folder", type=Path)

@@ -14,6 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from baselines.dqn.paper_table import OPTIMIZER_READINGS
+
 
 @dataclass(frozen=True)
 class Budget:
@@ -123,6 +125,22 @@ EXPERIMENTS: dict[str, Experiment] = {
                 notes="(decided) paper budget 300 epochs at 24 and 48 (the paper gives 800 only for 84x84)",
             )
             for size in (24, 48, 84)
+        ),
+        Experiment(
+            name="catch24_optimizer",
+            reproduces="Catch 24, SoC and flat DQN under the two readings of the table's 'momentum 0.95' "
+            "(heavy-ball momentum vs RMSprop decay); decides the optimizer (docs/protocol.md)",
+            methods=tuple(
+                Method(f"{agent}_{reading}", learner, {"size": 24, "config": dict(fields)})
+                for reading, fields in OPTIMIZER_READINGS.items()
+                for agent, learner in (("soc", "soc_dqn"), ("flat", "flat_dqn"))
+            ),
+            budgets=_catch_budgets(300),
+            claims=(
+                "the optimizer reading changes what the agents learn",
+                "SoC learns much faster than the flat agent under either reading",
+            ),
+            notes="(decided) readings in baselines/dqn/paper_table.py OPTIMIZER_READINGS; paper budget 300 epochs",
         ),
         Experiment(
             name="catch_comm_reward",

@@ -15,6 +15,15 @@ def _number(value: float | None, digits: int = 2) -> str:
     return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
 
 
+def _provenance(config: dict[str, Any]) -> str:
+    commit = config.get("git_commit")
+    if commit is None:
+        return "not a git checkout"
+    if str(commit).endswith("+dirty"):
+        return "uncommitted changes" + (", run with --allow-dirty" if config.get("allow_dirty") else "")
+    return "clean commit"
+
+
 def summary_table(summaries: list[MethodSummary]) -> str:
     """A Markdown table of final and area-under-curve scores with their spread over seeds."""
     lines = [
@@ -54,7 +63,7 @@ def write_report(experiment: Experiment, rows: list[dict[str, Any]], folder: Pat
         "",
         f"- machine: {json.dumps(config.get('machine', {}))}",
         f"- versions: {json.dumps(config.get('versions', {}))}",
-        f"- git commit: {config.get('git_commit')}",
+        f"- git commit: {config.get('git_commit')} ({_provenance(config)})",
         "",
         "## Scores",
         "",

@@ -173,8 +173,14 @@ def run_experiment(
     backend: str = "local",
     ray_address: str | None = None,
     progress: bool = True,
+    allow_dirty: bool = False,
 ) -> list[dict[str, Any]]:
-    """Run every (method, seed) pair of experiment ``name``; return the merged rows."""
+    """Run every (method, seed) pair of experiment ``name``; return the merged rows.
+
+    Results at the ``paper`` budget are meant for ``docs/``: they must come from a clean
+    commit, so a checkout with uncommitted changes raises ``ValueError`` unless
+    ``allow_dirty`` (recorded in config.json, and said in the report).
+    """
     experiment = get_experiment(name)
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {BUDGETS}, got {budget!r}")
@@ -187,11 +193,18 @@ def run_experiment(
         raise ValueError(f"seeds and jobs must be >= 1, got seeds={seeds}, jobs={jobs}")
     out = Path(out)
     config = resolved_config(experiment, budget, seeds, device, backend)
+    config["allow_dirty"] = bool(allow_dirty)
+    if budget == "paper" and str(config["git_commit"]).endswith("+dirty") and not allow_dirty:
+        raise ValueError(
+            f"the checkout has uncommitted changes ({config['git_commit']}): paper-budget results must come "
+            "from a clean commit; commit first, or pass --allow-dirty (the report will say so)"
+        )
     previous = out / "config.json"
     if previous.exists():
         _check_same_run(previous, config)
     results.write_json_atomic(previous, config)
-    pairs = [Pair(name, m.name, s, budget, device) for m in experiment.methods for s in range(seeds)]
+    # seed-major: a campaign stopped part-way has the same seeds for every method
+    pairs = [Pair(name, m.name, s, budget, device) for s in range(seeds) for m in experiment.methods]
     jobs_args = [(str(out), pair, i if jobs > 1 else 0, progress) for i, pair in enumerate(pairs)]
     if backend == "ray":
         _run_on_ray(jobs_args, ray_address)

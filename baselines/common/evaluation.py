@@ -19,6 +19,13 @@ from pettingzoo import ParallelEnv
 
 from baselines.common.learner import EvalResult
 
+EVAL_EPSILON = 0.0
+"""Exploration of every learner's evaluation policy: greedy. The paper gives no evaluation
+epsilon; the only public code of the authors' group from that time (Maluuba/hra) evaluates with
+``test_epsilon: 0.0``, and the tabular and linear learners were already greedy, so one value
+holds for every method of every figure (``docs/protocol.md``). DQN's Atari protocol used 0.05;
+the DQN learners take ``eval_epsilon=0.05`` for that reading."""
+
 
 def _summary(scores: list[float], lengths: list[int], fruits: list[int] | None) -> EvalResult:
     upper = float(np.mean(fruits)) if fruits else (math.nan if fruits is not None else None)

@@ -22,6 +22,7 @@ per-step agent, decisions for the SMDP high agent.
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -95,6 +96,24 @@ class DQNConfig:
     def epsilon_schedule(self) -> LinearSchedule:
         """Training epsilon as a function of the agent's transitions observed."""
         return LinearSchedule(self.epsilon_initial, self.epsilon_final, self.epsilon_anneal_steps)
+
+
+def as_dqn_config(value: DQNConfig | Mapping[str, Any] | None) -> DQNConfig | None:
+    """``value`` as a :class:`DQNConfig`: a config as is, a mapping of its fields (the
+    defaults fill the rest; what JSON experiment kwargs hold), None as None.
+
+    Raises:
+        TypeError: ``value`` is another type, or the mapping names a field DQNConfig lacks.
+    """
+    if value is None or isinstance(value, DQNConfig):
+        return value
+    if not isinstance(value, Mapping):
+        raise TypeError(f"a DQN config must be a DQNConfig or a dict of its fields, got {type(value).__name__}")
+    known = {f.name for f in fields(DQNConfig)}
+    unknown = sorted(set(value) - known)
+    if unknown:
+        raise TypeError(f"unknown DQNConfig field(s) {unknown}; known: {sorted(known)}")
+    return DQNConfig(**value)
 
 
 @dataclass

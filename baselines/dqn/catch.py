@@ -29,8 +29,9 @@ turned into one ``CatchConfig`` (``learner.catch``) that both the training and t
 evaluation env are built from; an unknown keyword raises ``TypeError``. The flat learner's
 screen uses ``size`` and ``max_steps`` only.
 
-**Evaluation** plays ``steps`` steps with epsilon 0.05 (:data:`EVAL_EPSILON`: the paper's
-table gives no evaluation epsilon; 0.05 is our choice, DQN's) through
+**Evaluation** plays ``steps`` steps with epsilon ``eval_epsilon`` (default
+:data:`baselines.common.evaluation.EVAL_EPSILON`, greedy: the paper gives no evaluation
+epsilon, the authors' group's code evaluates greedily; ``docs/protocol.md``) through
 :func:`baselines.common.evaluation.evaluate_parallel` (SoC) or ``evaluate_flat`` (flat), on
 an evaluation env of its own reset with :func:`~baselines.common.seeding.evaluation_seed`
 for the ``phase``-th evaluation (base :func:`~baselines.common.seeding.default_eval_seed_base`,
@@ -75,11 +76,12 @@ import torch
 from torch import nn
 
 from baselines.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from baselines.common.evaluation import evaluate_flat, evaluate_parallel
+from baselines.common.checks import check_epsilon
+from baselines.common.evaluation import EVAL_EPSILON, evaluate_flat, evaluate_parallel
 from baselines.common.learner import EvalResult, Learner
 from baselines.common.seeding import SeedStreams, default_eval_seed_base, evaluation_generator, evaluation_seed
 from baselines.common.training_schedule import PARALLEL, make_schedule
-from baselines.dqn.agent import DQNAgent, DQNConfig, Transition
+from baselines.dqn.agent import DQNAgent, DQNConfig, Transition, as_dqn_config
 from baselines.dqn.networks import LowAgentNetwork, PaperQNetwork
 from soc_envs import catch_v0
 from soc_envs.core._validate import check_int
@@ -87,8 +89,6 @@ from soc_envs.core.catch import SILENT, CatchConfig
 from soc_envs.envs.catch import catch_config
 from soc_envs.envs.flat import CatchFlatEnv
 
-EVAL_EPSILON = 0.05
-"""Exploration of the evaluation policy (not in the paper's table; DQN's 0.05)."""
 HIGH, LOW, FLAT = "high_0", "low_0", "flat"
 
 
@@ -127,8 +127,10 @@ class _CatchDQNLearner(Learner):
     _CONFIGS: tuple[str, ...] = ("config",)
     """Constructor arguments that are DQNConfigs (stored as their fields)."""
 
-    def __init__(self, seed: int, catch: dict[str, Any]) -> None:
+    def __init__(self, seed: int, catch: dict[str, Any], eval_epsilon: float = EVAL_EPSILON) -> None:
         super().__init__(seed)
+        self.eval_epsilon = check_epsilon("eval_epsilon", eval_epsilon)
+        """Exploration of the evaluation policy (0: greedy)."""
         self.streams = SeedStreams(self.seed, self.STREAMS)
         self.catch: CatchConfig = catch_config(**catch)
         """The one Catch config of the training and the evaluation env."""
@@ -137,7 +139,7 @@ class _CatchDQNLearner(Learner):
         self.eval_seed_base = default_eval_seed_base(self.seed)
         self.eval_phase = 0
         self._act_rng = self.streams.generator("act")  # act(explore=True) only
-        self._kwargs: dict[str, Any] = {"seed": self.seed}
+        self._kwargs: dict[str, Any] = {"seed": self.seed, "eval_epsilon": self.eval_epsilon}
 
     def _add_agent(
         self, name: str, build: Callable[[], nn.Module], num_actions: int, obs_shape: tuple[int, ...], config: DQNConfig
@@ -210,8 +212,11 @@ class SoCDQNCatch(_CatchDQNLearner):
         seed: the root of every random stream (:data:`STREAMS`).
         config: DQN hyper-parameters of the high agent (and of the low agent when
             ``low_config`` is None); its ``gamma`` is not used (the env's discounts are).
+            A dict of :class:`~baselines.dqn.agent.DQNConfig` fields is accepted too (what
+            an experiment's JSON kwargs hold), e.g. ``{"momentum": 0.0, "rms_eps": 1e-7}``.
         low_config: the low agent's, if different.
         device: overrides the configs' ``device``.
+        eval_epsilon: exploration of the evaluation policy (default greedy).
         schedule: ``"parallel"`` (the paper's: both agents learn at every step; warns,
             since the SoC model is a cyclic dependency graph with no convergence guarantee,
             though the paper finds it works in practice) or ``"coordinate_descent"`` (one
@@ -233,15 +238,17 @@ class SoCDQNCatch(_CatchDQNLearner):
     def __init__(
         self,
         seed: int = 0,
-        config: DQNConfig | None = None,
-        low_config: DQNConfig | None = None,
+        config: DQNConfig | dict[str, Any] | None = None,
+        low_config: DQNConfig | dict[str, Any] | None = None,
         device: str | None = None,
         schedule: str = PARALLEL,
         phase_steps: int = 10_000,
         rounds: int | None = None,
+        eval_epsilon: float = EVAL_EPSILON,
         **catch: Any,
     ) -> None:
-        super().__init__(seed, catch)
+        super().__init__(seed, catch, eval_epsilon)
+        config, low_config = as_dqn_config(config), as_dqn_config(low_config)
         self._kwargs.update(
             config=config,
             low_config=low_config,
@@ -319,7 +326,7 @@ class SoCDQNCatch(_CatchDQNLearner):
         }
 
     def evaluate(self, steps: int) -> EvalResult:
-        """Play ``steps`` steps with epsilon 0.05 on the evaluation env (see the module docs).
+        """Play ``steps`` steps with epsilon ``eval_epsilon`` on the evaluation env (see the module docs).
 
         :func:`~baselines.common.evaluation.evaluate_parallel` (only completed episodes
         count), plus ``extra["comm_prob"]``; the high agent is asked only at its decision
@@ -337,8 +344,8 @@ class SoCDQNCatch(_CatchDQNLearner):
 
         def policy(obs: dict) -> dict[str, int]:
             if watch["decision"]:
-                watch["message"] = int(high.act(obs[HIGH][None], EVAL_EPSILON, rng)[0])
-            return {HIGH: watch["message"], LOW: int(low.act(obs[LOW][None], EVAL_EPSILON, rng)[0])}
+                watch["message"] = int(high.act(obs[HIGH][None], self.eval_epsilon, rng)[0])
+            return {HIGH: watch["message"], LOW: int(low.act(obs[LOW][None], self.eval_epsilon, rng)[0])}
 
         result = evaluate_parallel(self.eval_env, policy, steps, seed, on_infos=on_infos)
         result.extra["comm_prob"] = watch["speaking"] / steps
@@ -366,8 +373,10 @@ class FlatDQNCatch(_CatchDQNLearner):
 
     Args:
         seed: the root of every random stream (:data:`STREAMS`).
-        config: DQN hyper-parameters (``gamma`` is the agent's discount).
+        config: DQN hyper-parameters (``gamma`` is the agent's discount), a DQNConfig or a dict
+            of its fields.
         device: overrides ``config.device``.
+        eval_epsilon: exploration of the evaluation policy (default greedy).
         **catch: the Catch parameters (fields of :class:`~soc_envs.core.catch.CatchConfig`);
             the flat screen uses ``size`` and ``max_steps``.
     """
@@ -375,8 +384,16 @@ class FlatDQNCatch(_CatchDQNLearner):
     name = "flat_dqn"
     STREAMS = agent_streams(FLAT)
 
-    def __init__(self, seed: int = 0, config: DQNConfig | None = None, device: str | None = None, **catch: Any) -> None:
-        super().__init__(seed, catch)
+    def __init__(
+        self,
+        seed: int = 0,
+        config: DQNConfig | dict[str, Any] | None = None,
+        device: str | None = None,
+        eval_epsilon: float = EVAL_EPSILON,
+        **catch: Any,
+    ) -> None:
+        super().__init__(seed, catch, eval_epsilon)
+        config = as_dqn_config(config)
         self._kwargs.update(config=config, device=device)
         self.env = CatchFlatEnv(config=self.catch)
         self.eval_env = CatchFlatEnv(config=self.catch)
@@ -409,11 +426,11 @@ class FlatDQNCatch(_CatchDQNLearner):
         return int(self.agent.act(observation[None], self.agent.training_epsilon(), self._act_rng)[0])
 
     def evaluate(self, steps: int) -> EvalResult:
-        """Play ``steps`` steps with epsilon 0.05 on the evaluation env (see the module docs)."""
+        """Play ``steps`` steps with epsilon ``eval_epsilon`` on the evaluation env (see the module docs)."""
         steps = check_int("steps", steps, minimum=1)
         seed, rng = self._next_eval_streams()
         return evaluate_flat(
-            self.eval_env, lambda obs: int(self.agent.act(obs[None], EVAL_EPSILON, rng)[0]), steps, seed
+            self.eval_env, lambda obs: int(self.agent.act(obs[None], self.eval_epsilon, rng)[0]), steps, seed
         )
 
     def _loop_state(self) -> dict[str, Any]:

@@ -106,6 +106,21 @@ PAC_BOY = PaperDQNSettings(
 BY_ENV: dict[str, PaperDQNSettings] = {"catch": CATCH, "pac_boy": PAC_BOY}
 """The columns by env name, as :func:`baselines.sb3.dqn.paper_config` names them."""
 
+OPTIMIZER_READINGS: dict[str, dict[str, float]] = {
+    "heavy_ball": {"momentum": 0.95, "rms_alpha": 0.95, "rms_eps": 0.01},
+    "rmsprop": {"momentum": 0.0, "rms_alpha": 0.95, "rms_eps": 1e-7},
+}
+"""The two readings of the table's "momentum 0.95", as RMSprop fields (``torch.optim.RMSprop``
+adds ``eps`` outside the square root, as Keras does):
+
+- ``heavy_ball``: torch's heavy-ball ``momentum=0.95`` on RMSprop with decay 0.95 and DQN's
+  0.01 (the reading of sessions 1-5);
+- ``rmsprop``: no heavy-ball momentum, decay (Keras' ``rho``) 0.95, ``eps=1e-7``: the optimizer
+  of the authors' group's public code of that year (Maluuba/hra: ``RMSprop(rho=.95,
+  epsilon=1e-7)``).
+
+``catch24_optimizer`` (:mod:`baselines.bench.experiments`) runs both side by side."""
+
 # --- networks (paper's appendix): (filter side, stride) of conv1 and conv2 ---
 CONV_FILTERS = (16, 32)
 """Filters of the two conv layers (paper: 16 and 32, every env)."""

@@ -61,7 +61,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import soc_envs  # noqa: F401  (registers the flat views)
 from baselines.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from baselines.common.evaluation import evaluate_flat
+from baselines.common.evaluation import EVAL_EPSILON, evaluate_flat
 from baselines.common.exploration import LinearSchedule
 from baselines.common.learner import EvalResult, Learner
 from baselines.common.seeding import SeedStreams, default_eval_seed_base, evaluation_generator, evaluation_seed
@@ -205,7 +205,7 @@ class SB3DQNLearner(Learner):
         size: Catch screen size N (ignored for Pac-Boy).
         device: torch device of the networks ("cpu", "cuda", ...). Bit-exact continuation
             after :meth:`load` is tested on CPU only.
-        eval_epsilon: epsilon of the evaluation policy (see :meth:`evaluate`).
+        eval_epsilon: epsilon of the evaluation policy (default greedy, see :meth:`evaluate`).
         eval_seed_base: evaluation phase k resets its env with seed ``eval_seed_base + k``
             (default :func:`~baselines.common.seeding.default_eval_seed_base`,
             ``1_000_000 * (seed + 1)``, disjoint from the training seeds).
@@ -221,7 +221,7 @@ class SB3DQNLearner(Learner):
         seed: int = 0,
         size: int = 24,
         device: str = "cpu",
-        eval_epsilon: float = 0.05,
+        eval_epsilon: float = EVAL_EPSILON,
         eval_seed_base: int | None = None,
         num_threads: int | None = 1,
         **hyper_parameters: Any,
@@ -341,10 +341,12 @@ class SB3DQNLearner(Learner):
         return self._greedy(observation)
 
     def evaluate(self, steps: int) -> EvalResult:
-        """Play ``steps`` steps epsilon-greedily (``eval_epsilon``, default 0.05) on the evaluation env.
+        """Play ``steps`` steps epsilon-greedily (``eval_epsilon``, default greedy) on the evaluation env.
 
-        The paper's table gives no evaluation epsilon for DQN; 0.05, as in DQN's Atari
-        evaluation protocol, is our documented choice. Phase k resets the (unclipped)
+        The paper's table gives no evaluation epsilon; the default is the suite's one
+        evaluation policy, :data:`baselines.common.evaluation.EVAL_EPSILON` (greedy, as the
+        authors' group's code; ``docs/protocol.md``). ``eval_epsilon=0.05`` is DQN's Atari
+        protocol. Phase k resets the (unclipped)
         evaluation env with seed ``evaluation_seed(eval_seed_base, k)`` and draws its coin
         flips from ``evaluation_generator`` of that seed, so a phase depends only on the
         network and k. Pac-Boy's ``upper_bound`` is the mean fruit count at the start of

@@ -35,11 +35,12 @@ import numpy as np
 import torch
 
 from baselines.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from baselines.common.evaluation import evaluate_flat
+from baselines.common.checks import check_epsilon
+from baselines.common.evaluation import EVAL_EPSILON, evaluate_flat
 from baselines.common.learner import EvalResult, Learner
 from baselines.common.seeding import SeedStreams, default_eval_seed_base, evaluation_generator, evaluation_seed
-from baselines.dqn.agent import DQNConfig
-from baselines.dqn.catch import EVAL_EPSILON, FLAT, FlatDQNCatch, dqn_config, plain_config, seeded
+from baselines.dqn.agent import DQNConfig, as_dqn_config
+from baselines.dqn.catch import FLAT, FlatDQNCatch, dqn_config, plain_config, seeded
 from baselines.dqn.networks import PaperQNetwork
 from baselines.dqn.stacked.agent import StackedDQNAgent
 from soc_envs.core._validate import check_int
@@ -58,6 +59,7 @@ class FlatDQNCatchSeeds(Learner):
         seed_chunk: seeds per batched pass of the update (see
             :class:`~baselines.dqn.stacked.agent.StackedDQNAgent`; None: its default). The
             results are the same bits whatever it is.
+        eval_epsilon: exploration of the evaluation policy (default greedy).
         **catch: the Catch parameters (fields of :class:`~soc_envs.core.catch.CatchConfig`,
             e.g. ``size``), as for ``FlatDQNCatch``.
     """
@@ -71,13 +73,17 @@ class FlatDQNCatchSeeds(Learner):
         config: DQNConfig | None = None,
         device: str | None = None,
         seed_chunk: int | None = None,
+        eval_epsilon: float = EVAL_EPSILON,
         **catch: Any,
     ) -> None:
         super().__init__(check_int("seed", seed, minimum=0))
         self.num_seeds = check_int("num_seeds", num_seeds, minimum=1)
         self.seeds = [self.seed + i for i in range(self.num_seeds)]
         self.catch = catch_config(**catch)
+        self.eval_epsilon = check_epsilon("eval_epsilon", eval_epsilon)
+        config = as_dqn_config(config)
         self._kwargs = {
+            "eval_epsilon": self.eval_epsilon,
             "seed": seed,
             "num_seeds": num_seeds,
             "config": config,
@@ -153,7 +159,7 @@ class FlatDQNCatchSeeds(Learner):
         for i, base in enumerate(self.eval_seed_bases):
             env_seed = evaluation_seed(base, phase)
             rng = evaluation_generator(env_seed)  # as FlatDQNCatch's evaluation
-            policy = lambda obs, i=i, rng=rng: self.agent.act_seed(i, obs, EVAL_EPSILON, rng)  # noqa: E731
+            policy = lambda obs, i=i, rng=rng: self.agent.act_seed(i, obs, self.eval_epsilon, rng)  # noqa: E731
             results.append(evaluate_flat(self.eval_env, policy, steps, env_seed))
         return results
 
