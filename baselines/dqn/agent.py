@@ -99,8 +99,10 @@ class DQNConfig:
 
 
 def as_dqn_config(value: DQNConfig | Mapping[str, Any] | None) -> DQNConfig | None:
-    """``value`` as a :class:`DQNConfig`: a config as is, a mapping of its fields (the
-    defaults fill the rest; what JSON experiment kwargs hold), None as None.
+    """``value`` as a :class:`DQNConfig` (None stays None).
+
+    A config is returned as is; a mapping of its fields (what JSON experiment kwargs hold)
+    builds one, the defaults filling the rest.
 
     Raises:
         TypeError: ``value`` is another type, or the mapping names a field DQNConfig lacks.
