@@ -136,6 +136,67 @@ def test_observe_schedules_updates_and_target_syncs():
     assert not torch.equal(agent.online.weight, agent.target.weight)
 
 
+def _counting_syncs(agent: DQNAgent) -> list[int]:
+    """Record the clock at every target sync of ``agent``."""
+    syncs, sync = [], agent.sync_target
+
+    def counted() -> None:
+        syncs.append(agent.steps)
+        sync()
+
+    agent.sync_target = counted
+    return syncs
+
+
+def test_observe_with_ticks_does_every_update_and_sync_due_within_them():
+    agent = _linear_agent(DQNConfig(batch_size=2, learning_starts=0, train_freq=4, target_update=6))
+    syncs = _counting_syncs(agent)
+    obs = np.array([1.0, 1.0], np.float32)
+    assert agent.observe(Transition(obs, 0, 1.0, 0.9, obs), ticks=16) is not None
+    assert (agent.steps, agent.updates, len(syncs), agent.buffer.size) == (16, 4, 2, 1)  # updates at 4, 8, 12, 16
+    assert agent.training_epsilon() == agent.epsilon(16)
+    assert agent.observe(Transition(obs, 1, 1.0, 0.9, obs), ticks=3) is None  # ticks 17..19: a sync at 18 only
+    assert (agent.steps, agent.updates, len(syncs), agent.buffer.size) == (19, 4, 3, 2)
+    assert agent.observe(Transition(obs, 2, 1.0, 0.9, obs)) is not None  # tick 20
+    assert (agent.steps, agent.updates, len(syncs)) == (20, 5, 3)
+    # learning starts on the clock: of the ticks 1..16 only 12 and 16 are past 10
+    late = _linear_agent(DQNConfig(batch_size=2, learning_starts=10, train_freq=4, target_update=100))
+    late.observe(Transition(obs, 0, 1.0, 0.9, obs), ticks=16)
+    assert (late.steps, late.updates) == (16, 2)
+    for bad in (0, -1, 1.5, True, "2", None):
+        with pytest.raises(ValueError, match="ticks"):
+            late.observe(Transition(obs, 0, 1.0, 0.9, obs), ticks=bad)
+    assert (late.steps, late.buffer.size) == (16, 1)  # a refused call changes nothing
+
+
+def _observe_as_before(agent: DQNAgent, transition: Transition) -> None:
+    """``DQNAgent.observe`` as it was before ``ticks``: the reference of the default."""
+    agent.steps += 1
+    if agent.steps % agent.config.target_update == 0:
+        agent.sync_target()
+    agent.buffer.add(transition)
+    if agent.steps > agent.config.learning_starts and agent.steps % agent.config.train_freq == 0:
+        agent.update()
+
+
+def test_observe_with_one_tick_is_the_plain_step_bit_for_bit():
+    config = DQNConfig(batch_size=4, learning_starts=5, train_freq=2, target_update=3)
+    default, explicit, before = _linear_agent(config), _linear_agent(config), _linear_agent(config)
+    data = np.random.default_rng(7).random((40, 2)).astype(np.float32)
+    for i in range(len(data) - 1):
+        transition = Transition(data[i], i % 3, float(data[i, 0]), 0.9, data[i + 1])
+        default.observe(transition)
+        explicit.observe(transition, ticks=1)
+        _observe_as_before(before, transition)
+    assert default.updates == 17
+    for other in (explicit, before):
+        assert (other.steps, other.updates) == (default.steps, default.updates)
+        assert other.replay_rng.bit_generator.state == default.replay_rng.bit_generator.state
+        for net in ("online", "target"):
+            for x, y in zip(getattr(default, net).parameters(), getattr(other, net).parameters(), strict=True):
+                assert torch.equal(x, y)
+
+
 # -- determinism and checkpoints -------------------------------------------------------------
 LEARNERS = {
     "soc": lambda seed=0, **kw: SoCDQNCatch(size=24, seed=seed, config=QUICK, **kw),
@@ -444,3 +505,57 @@ def test_coordinate_descent_freezes_the_agent_whose_turn_it_is_not(tmp_path: Pat
     resumed.train(80)
     assert resumed.schedule == learner.schedule
     _assert_same_state(resumed, learner)
+
+
+# -- the high agent's clock (high_clock) ---------------------------------------------------------------------
+def test_high_clock_env_steps_counts_the_high_agents_schedules_in_env_steps():
+    # Catch 24's episodes are 23 steps: at asi 4, intervals of 4, 4, 4, 4, 4 and a last one of 3
+    by_decisions = SoCDQNCatch(size=24, asi=4, seed=0, config=QUICK)
+    by_env_steps = SoCDQNCatch(size=24, asi=4, seed=0, config=QUICK, high_clock="env_steps")
+    assert (by_decisions.high_clock, by_env_steps.high_clock) == ("decisions", "env_steps")
+    for learner in (by_decisions, by_env_steps):
+        learner.train(46)  # two whole episodes
+    assert by_decisions.high.steps == by_decisions.high.buffer.size == 12
+    assert by_env_steps.high.steps == 46 and by_env_steps.high.buffer.size == 12  # the real lengths, not 12 * 4
+    assert by_env_steps.low.steps == by_decisions.low.steps == 46  # the low agent's clock is unchanged
+    for learner in (by_decisions, by_env_steps):
+        learner.train(154)
+    assert by_decisions.high.steps == 52 and 196 < by_env_steps.high.steps <= 200
+    assert by_env_steps.high.buffer.size == by_decisions.high.buffer.size == 52  # one transition per interval
+    assert by_env_steps.high.training_epsilon() < 0.1 < 0.7 < by_decisions.high.training_epsilon()
+    # learning starts after 50 env steps, then a gradient step per 4 of them; after 52 decisions, one
+    assert by_decisions.high.updates == 1 and by_env_steps.high.updates >= 36
+
+
+def test_high_clock_decisions_is_the_default_bit_for_bit():
+    default = SoCDQNCatch(size=24, asi=2, seed=5, config=QUICK)
+    explicit = SoCDQNCatch(size=24, asi=2, seed=5, config=QUICK, high_clock="decisions")
+    for learner in (default, explicit):
+        learner.train(150)
+    assert default.high.updates > 0 and default.high.steps == explicit.high.steps < 150
+    _assert_same_state(default, explicit)
+
+
+def test_a_bad_high_clock_raises_before_anything_is_built():
+    import warnings
+
+    for bad in ("env-steps", "steps", "", None, 4):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # the schedule's CyclicParallelWarning would come first otherwise
+            with pytest.raises(ValueError, match=r"high_clock must be one of \('decisions', 'env_steps'\)"):
+                SoCDQNCatch(size=13, seed=0, high_clock=bad)
+
+
+def test_high_clock_survives_a_checkpoint_and_training_continues_exactly(tmp_path: Path):
+    kwargs = {"size": 24, "asi": 3, "seed": 2, "config": QUICK, "high_clock": "env_steps"}
+    learner = SoCDQNCatch(**kwargs)
+    learner.train(200)
+    twin = SoCDQNCatch(**kwargs)
+    twin.train(121)  # mid-episode and mid-interval
+    twin.save(tmp_path / "soc.ckpt")
+    resumed = SoCDQNCatch.load(tmp_path / "soc.ckpt")
+    assert resumed.high_clock == "env_steps" and resumed._kwargs["high_clock"] == "env_steps"
+    assert resumed.high.steps == twin.high.steps > 100
+    resumed.train(79)
+    _assert_same_state(resumed, learner)
+    assert resumed.high.updates == learner.high.updates > 0

@@ -120,7 +120,11 @@ EXPERIMENTS: dict[str, Experiment] = {
                 budgets=_catch_budgets(800 if size == 84 else 300),
                 claims=(
                     "SoC learns much faster than the flat agent",
-                    *(("the flat agent learns nothing significant in 800 epochs",) if size == 84 else ()),
+                    *(
+                        ("the flat agent learns nothing significant in 800 epochs, while SoC converges by about 200",)
+                        if size == 84
+                        else ()
+                    ),
                 ),
                 notes="(decided) paper budget 300 epochs at 24 and 48 (the paper gives 800 only for 84x84)",
             )
@@ -152,7 +156,10 @@ EXPERIMENTS: dict[str, Experiment] = {
             budgets=_catch_budgets(300),
             kind="sweep",
             sweep="comm_reward",
-            claims=("performance drops when the communication reward is too low (0) or too high (2); 0.1 is best",),
+            claims=(
+                "performance drops when the communication reward is too low (0) or too high (2)",
+                "0.1 is the best communication reward",
+            ),
             notes=f"(decided) sweep values {COMM_REWARDS}; paper budget 300 epochs",
         ),
         Experiment(
@@ -238,12 +245,11 @@ SMALL_EXPERIMENTS = (
         ),
         budgets=SMALL_BUDGETS,
         kind="score_steps",
-        claims=(
-            "the independent horizontal and vertical agents learn much faster than the flat agent",
-            "(from the state-space sizes) with one fruit the per-fruit agent is the flat problem and learns like it",
-        ),
+        claims=("the independent horizontal and vertical agents learn much faster than the flat agent",),
         notes="(decided) the paper runs no fruit-collection experiment; every method uses lr 1, gamma 0.9, "
-        "epsilon 0.1, 10 games per batch step, 100-step truncation; score = share of episodes that eat every fruit",
+        "epsilon 0.1, 10 games per batch step, 100-step truncation; score = share of episodes that eat every fruit; "
+        "with one fruit the per-fruit agent's state is the flat state, so per_fruit and flat are the same learner "
+        "(identical rows, shown for reference; no claim is made about them)",
     ),
     Experiment(
         name="fruit5",
@@ -264,7 +270,8 @@ SMALL_EXPERIMENTS = (
         budgets=SMALL_BUDGETS,
         kind="score_steps",
         claims=(
-            "one agent per fruit makes the learning problem much easier than the flat one",
+            "one agent per fruit, sum aggregator, makes the learning problem much easier than the flat one",
+            "one agent per fruit, max aggregator, makes the learning problem much easier than the flat one",
             "with the max aggregator the agents go for the closest fruit, which correlates well with the "
             "performance objective",
         ),

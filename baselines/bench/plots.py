@@ -1,4 +1,8 @@
-"""Figures laid out like the paper's, from a results folder (needs matplotlib)."""
+"""Figures laid out like the paper's, from a results folder (needs matplotlib).
+
+Curves are the mean over seeds with a 95% bootstrap CI band, sweeps the mean final score
+with its CI (:mod:`baselines.bench.statistics`); the legend gives each method's seeds.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +13,7 @@ import numpy as np
 
 from baselines.bench.analysis import curves, experiment_summaries
 from baselines.bench.experiments import Experiment
+from baselines.bench.statistics import Interval, curve_band
 
 
 def _pyplot():
@@ -23,11 +28,19 @@ def _pyplot():
 
 
 def _band(ax: Any, table: np.ndarray, label: str) -> None:
-    """Mean curve over seeds with a shaded band of +- one standard deviation."""
+    """Mean curve over seeds with its 95% bootstrap CI band (none below MIN_SEEDS seeds); n in the legend."""
     epochs = np.arange(1, table.shape[1] + 1)
-    mean, std = np.nanmean(table, axis=0), np.nanstd(table, axis=0)
-    ax.plot(epochs, mean, label=label)
-    ax.fill_between(epochs, mean - std, mean + std, alpha=0.2)
+    mean, low, high = curve_band(table)
+    ax.plot(epochs, mean, label=f"{label} (n={table.shape[0]})")
+    if np.isfinite(low).any():
+        ax.fill_between(epochs, low, high, alpha=0.2)
+
+
+def _error_bars(intervals: list[Interval]) -> np.ndarray:
+    """``float[2, n]`` distances from each value to its CI's ends (0 where there is no CI)."""
+    below = [i.value - i.low if i.has_ci else 0.0 for i in intervals]
+    above = [i.high - i.value if i.has_ci else 0.0 for i in intervals]
+    return np.array([below, above])
 
 
 def plot_experiment(experiment: Experiment, rows: list[dict[str, Any]], out: Path, budget: str = "") -> Path:
@@ -43,13 +56,17 @@ def plot_experiment(experiment: Experiment, rows: list[dict[str, Any]], out: Pat
         has_comm = any(s.comm_prob is not None for s in summaries) and experiment.sweep == "comm_penalty"
         fig, axes = plt.subplots(1, 2 if has_comm else 1, figsize=(10 if has_comm else 5.5, 4), squeeze=False)
         x = [s.params[experiment.sweep] for s in summaries]
-        axes[0, 0].errorbar(x, [s.final for s in summaries], yerr=[s.final_std for s in summaries], marker="o")
-        axes[0, 0].set(xlabel=experiment.sweep, ylabel="final score", title=title)
+        axes[0, 0].errorbar(
+            x, [s.final.value for s in summaries], yerr=_error_bars([s.final for s in summaries]), marker="o", capsize=3
+        )
+        axes[0, 0].set(
+            xlabel=experiment.sweep, ylabel=f"final score (last {summaries[0].last_epochs} epochs)", title=title
+        )
         if experiment.sweep in ("comm_reward", "comm_penalty") and min(x) >= 0 and max(x) > 0:
             axes[0, 0].set_xscale("symlog", linthresh=min(v for v in x if v > 0))
         if has_comm:
-            comm = [np.nan if s.comm_prob is None else s.comm_prob for s in summaries]
-            axes[0, 1].plot(x, comm, marker="o")
+            comm = [Interval(np.nan, np.nan, np.nan, 0) if s.comm_prob is None else s.comm_prob for s in summaries]
+            axes[0, 1].errorbar(x, [c.value for c in comm], yerr=_error_bars(comm), marker="o", capsize=3)
             axes[0, 1].set(xlabel=experiment.sweep, ylabel="communication probability", ylim=(-0.05, 1.05))
             axes[0, 1].set_xscale("symlog", linthresh=min(v for v in x if v > 0))
     elif experiment.kind == "pac_boy":

@@ -7,8 +7,10 @@ import math
 from pathlib import Path
 from typing import Any
 
+from baselines.bench import statistics as st
 from baselines.bench.analysis import MethodSummary, check_claims, experiment_summaries
 from baselines.bench.experiments import Experiment
+from baselines.bench.statistics import Interval
 
 
 def _number(value: float | None, digits: int = 2) -> str:
@@ -24,20 +26,52 @@ def _provenance(config: dict[str, Any]) -> str:
     return "clean commit"
 
 
+def _interval(value: Interval | None, digits: int = 2) -> str:
+    return "-" if value is None else value.text(digits)
+
+
 def summary_table(summaries: list[MethodSummary]) -> str:
-    """A Markdown table of final and area-under-curve scores with their spread over seeds."""
+    """A Markdown table: per method, final (mean and IQM), mean over epochs, steps, bound, comm, with 95% CIs."""
     lines = [
-        "| method | seeds | epochs | final score | mean score over epochs | steps / episode | upper bound "
-        "| comm prob |",
-        "|---|---|---|---|---|---|---|---|",
+        "| method | seeds | epochs | final score (mean) | final score (IQM) | mean score over epochs "
+        "| steps / episode | upper bound | comm prob |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summaries:
         lines.append(
-            f"| {s.method} | {s.seeds} | {s.epochs} | {_number(s.final)} +- {_number(s.final_std)} "
-            f"| {_number(s.auc)} +- {_number(s.auc_std)} | {_number(s.steps, 1)} | {_number(s.upper_bound, 1)} "
-            f"| {_number(s.comm_prob)} |"
+            f"| {s.method} | {s.seeds} | {s.epochs} | {s.final.text()} | {s.final_iqm.text()} | {s.auc.text()} "
+            f"| {s.steps.text(1)} | {_interval(s.upper_bound, 1)} | {_interval(s.comm_prob)} |"
         )
     return "\n".join(lines)
+
+
+def evaluation_policy(config: dict[str, Any]) -> str:
+    """How the folder's methods were evaluated, from its config.json."""
+    evaluation = config.get("evaluation")
+    if evaluation is None:
+        return (
+            "not recorded (results older than the one-protocol change: the tabular and linear learners greedy, "
+            "the DQNs epsilon 0.05)"
+        )
+    epsilon = float(evaluation["epsilon"])
+    overrides = {
+        m["name"]: m["kwargs"]["eval_epsilon"]
+        for m in config.get("methods", [])
+        if "eval_epsilon" in m.get("kwargs", {})
+    }
+    text = "greedy (epsilon 0)" if epsilon == 0.0 else f"epsilon-greedy, epsilon {epsilon:g}"
+    text += " for every method" if not overrides else f", except {overrides}"
+    return text
+
+
+STATISTICS_NOTE = (
+    f"Final score: each seed's mean over its last {st.LAST_EPOCHS} epochs (the last half of runs shorter "
+    f"than {2 * st.LAST_EPOCHS} epochs); mean score over epochs: each seed's "
+    f"mean over all epochs (area under the curve per epoch). Mean and interquartile mean (IQM) over seeds with "
+    f"{st.CONFIDENCE:.0%} percentile bootstrap CIs ({st.N_RESAMPLES} resamples of the seeds); no CI below "
+    f"{st.MIN_SEEDS} seeds. P(>) is the probability that a seed of the first method beats a seed of the second, "
+    "with a two-sample bootstrap CI (`baselines/bench/statistics.py`, `docs/protocol.md`)."
+)
 
 
 def write_report(experiment: Experiment, rows: list[dict[str, Any]], folder: Path, figure: Path | None) -> Path:
@@ -55,6 +89,7 @@ def write_report(experiment: Experiment, rows: list[dict[str, Any]], folder: Pat
         f"{budget.get('train_steps')} training + {budget.get('eval_steps')} evaluation steps; "
         f"seeds {config.get('seeds')}",
         "- methods: " + "; ".join(f"`{m.name}` = {m.learner} {m.kwargs or ''}" for m in experiment.methods),
+        f"- evaluation policy: {evaluation_policy(config)}",
         f"- device: {config.get('device')}, backend: {config.get('backend')}",
         f"- decisions: {experiment.notes or 'none'}",
         f"- compute: {wall:.0f} s of training + evaluation summed over runs",
@@ -69,12 +104,14 @@ def write_report(experiment: Experiment, rows: list[dict[str, Any]], folder: Pat
         "",
         summary_table(summaries),
         "",
+        STATISTICS_NOTE,
+        "",
     ]
     if figure is not None:
         lines += [f"![{experiment.name}]({figure.relative_to(folder)})", ""]
     lines += ["## The paper's claims", ""]
-    for claim, verdict in check_claims(experiment, rows):
-        lines.append(f"- *{claim}*: {verdict}")
+    for verdict in check_claims(experiment, rows):
+        lines.append(f"- *{verdict.claim}*: **{verdict.outcome}**: {verdict.evidence}. Rule: {verdict.rule}.")
     lines.append("")
     path = folder / "report.md"
     from baselines.bench.results import write_atomic

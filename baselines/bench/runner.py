@@ -35,6 +35,7 @@ from baselines.bench.experiments import EXPERIMENTS, Budget, Experiment, Method
 from baselines.bench.machine import git_commit, machine, versions
 from baselines.bench.registry import TORCH_LEARNERS, build_learner, learner_class
 from baselines.common.checkpoint import CheckpointError
+from baselines.common.evaluation import EVAL_EPSILON
 from baselines.common.learner import Learner, run_epochs
 
 BUDGETS = ("smoke", "quick", "paper")
@@ -157,6 +158,7 @@ def resolved_config(experiment: Experiment, budget: str, seeds: int, device: str
         "methods": [asdict(m) for m in experiment.methods],
         "notes": experiment.notes,
         "claims": list(experiment.claims),
+        "evaluation": {"epsilon": EVAL_EPSILON},
         "versions": versions(),
         "git_commit": git_commit(),
         "machine": machine(),

@@ -15,13 +15,16 @@ when the episode terminated. The agent therefore knows nothing of gamma or inter
 learner that builds the transitions does.
 
 Every counter of an agent (learning starts, learning frequency, target sync, the epsilon
-schedule of its learner) is in the agent's *own* transitions: env steps for a flat or a
-per-step agent, decisions for the SMDP high agent.
+schedule of its learner) is on the agent's *own* clock, its transitions: env steps for a flat
+or a per-step agent, decisions for the SMDP high agent. A learner may instead credit a
+transition with several ticks of the clock (``observe(transition, ticks=k)``, e.g. a k-step
+SMDP interval counted in env steps); the replay buffer still counts transitions.
 """
 
 from __future__ import annotations
 
 import copy
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
@@ -247,12 +250,13 @@ class DQNAgent:
         self.replay_rng = replay_rng
         self.epsilon = config.epsilon_schedule()
         self.steps = 0
-        """Transitions observed so far (the agent's clock)."""
+        """The agent's clock: the ticks of the transitions observed so far (one each by
+        default, so the transitions observed; see :meth:`observe`)."""
         self.updates = 0
         """Gradient steps taken so far."""
 
     def training_epsilon(self) -> float:
-        """Epsilon of the agent's schedule at its current step count."""
+        """Epsilon of the agent's schedule at its current clock (:attr:`steps`)."""
         return self.epsilon(self.steps)
 
     def greedy(self, obs_batch: np.ndarray) -> np.ndarray:
@@ -274,21 +278,40 @@ class DQNAgent:
             return random_actions
         return np.where(explore, random_actions, self.greedy(obs_batch))
 
-    def observe(self, transition: Transition) -> float | None:
-        """Store ``transition``; sync the target and take a gradient step when they are due.
+    def observe(self, transition: Transition, ticks: int = 1) -> float | None:
+        """Store ``transition`` and advance the clock by ``ticks``, doing the syncs and updates due.
 
         In the order of SB3's DQN for a single env: the target network is synced every
-        ``target_update`` transitions (before this step's update), then one gradient step
-        is taken every ``train_freq`` transitions once more than ``learning_starts`` are
-        stored. Returns the loss of the gradient step, or None if none was taken.
+        ``target_update`` ticks of the clock (before that tick's update), then one gradient
+        step is taken every ``train_freq`` ticks once the clock is past ``learning_starts``.
+        With the default ``ticks=1`` the clock counts transitions (each agent's own steps).
+
+        ``ticks=k`` credits this one transition with k ticks (e.g. a k-step SMDP interval
+        on a clock of env steps): the transition is stored once (the replay buffer counts
+        transitions), then for each tick ``t`` in ``steps + 1 .. steps + k``, in order, the
+        target is synced if ``t`` is a multiple of ``target_update`` and a gradient step is
+        taken if ``t > learning_starts`` and ``t`` is a multiple of ``train_freq``: with
+        train_freq 4 and ticks 16, four gradient steps. The epsilon schedule
+        (:meth:`training_epsilon`) reads the same clock. ``ticks=1`` is exactly the plain
+        step (a sync does not read the buffer, so syncing after storing changes nothing).
+
+        Returns the loss of the last gradient step taken, or None if none was.
+
+        Raises:
+            ValueError: ``ticks`` is not an int >= 1.
         """
-        self.steps += 1
-        if self.steps % self.config.target_update == 0:
-            self.sync_target()
+        if isinstance(ticks, bool) or not isinstance(ticks, numbers.Integral) or ticks < 1:
+            raise ValueError(f"ticks must be an int >= 1, got {ticks!r}")
+        start = self.steps
+        self.steps = start + int(ticks)
         self.buffer.add(transition)
-        if self.steps > self.config.learning_starts and self.steps % self.config.train_freq == 0:
-            return self.update()
-        return None
+        config, loss = self.config, None
+        for tick in range(start + 1, self.steps + 1):
+            if tick % config.target_update == 0:
+                self.sync_target()
+            if tick > config.learning_starts and tick % config.train_freq == 0:
+                loss = self.update()
+        return loss
 
     def sync_target(self) -> None:
         """Copy the online weights into the target network."""

@@ -18,6 +18,11 @@ which observations, rewards and discounts they hand it.
 
   Each agent has its own replay buffer, target network, optimizer, exploration stream and
   epsilon schedule, counted in its own transitions (the high agent's clock is its decisions).
+  With ``high_clock="env_steps"`` the high agent's clock counts env steps instead: each
+  interval's transition advances it by the interval's length (``interval_length``, shorter
+  than ``asi`` when the episode ends inside it; ``DQNAgent.observe(..., ticks=...)``), so its
+  learning starts, learning frequency, target sync and epsilon schedule are in env steps,
+  while its replay buffer still holds one transition per interval.
   The discounts are the env's ``metadata["discounts"]``.
 - :class:`FlatDQNCatch` (``flat_dqn``) drives the flat Gymnasium view (the screen, the flat
   reward) with one agent on :class:`~baselines.dqn.networks.PaperQNetwork` and ``config.gamma``.
@@ -90,6 +95,8 @@ from soc_envs.envs.catch import catch_config
 from soc_envs.envs.flat import CatchFlatEnv
 
 HIGH, LOW, FLAT = "high_0", "low_0", "flat"
+HIGH_CLOCKS = ("decisions", "env_steps")
+"""The values of :class:`SoCDQNCatch`'s ``high_clock``: what the high agent's clock counts."""
 
 
 def agent_streams(*agents: str) -> tuple[str, ...]:
@@ -225,6 +232,12 @@ class SoCDQNCatch(_CatchDQNLearner):
             stores no transitions, so its replay memory, clock and epsilon stand still.
         phase_steps, rounds: of coordinate descent (see
             :func:`baselines.common.training_schedule.make_schedule`).
+        high_clock: what the high agent's clock (its ``learning_starts``, ``train_freq``,
+            ``target_update`` and epsilon schedule) counts: ``"decisions"`` (the default, one
+            tick per decision interval) or ``"env_steps"`` (each interval's transition counts
+            its length in env steps, ``info["interval_length"]``, which is shorter than
+            ``asi`` when the episode ends inside it; see :meth:`DQNAgent.observe`). Either
+            way the high agent stores one transition per interval.
         **catch: the Catch parameters, fields of :class:`~soc_envs.core.catch.CatchConfig`
             (``size``, ``asi``, ``comm_reward``, ``comm_penalty``, ...; not given: its
             defaults, the paper's). ``high_gamma`` and ``low_gamma`` are the agents'
@@ -245,8 +258,11 @@ class SoCDQNCatch(_CatchDQNLearner):
         phase_steps: int = 10_000,
         rounds: int | None = None,
         eval_epsilon: float = EVAL_EPSILON,
+        high_clock: str = "decisions",
         **catch: Any,
     ) -> None:
+        if not isinstance(high_clock, str) or high_clock not in HIGH_CLOCKS:
+            raise ValueError(f"high_clock must be one of {HIGH_CLOCKS}, got {high_clock!r}")
         super().__init__(seed, catch, eval_epsilon)
         config, low_config = as_dqn_config(config), as_dqn_config(low_config)
         self._kwargs.update(
@@ -256,7 +272,10 @@ class SoCDQNCatch(_CatchDQNLearner):
             schedule=schedule,
             phase_steps=phase_steps,
             rounds=rounds,
+            high_clock=high_clock,
         )
+        self.high_clock = high_clock
+        """What the high agent's clock counts: ``"decisions"`` or ``"env_steps"``."""
         self.env = catch_v0.parallel_env(config=self.catch)
         self.eval_env = catch_v0.parallel_env(config=self.catch)
         self.schedule = make_schedule(schedule, self.env.dependency_graph(), None, phase_steps, rounds)
@@ -285,6 +304,7 @@ class SoCDQNCatch(_CatchDQNLearner):
         steps = check_int("steps", steps, minimum=0)
         env, high, low = self.env, self.high, self.low
         high_rng, low_rng = self.explore_rngs[HIGH], self.explore_rngs[LOW]
+        env_clock = self.high_clock == "env_steps"
         for step in range(self.env_steps, self.env_steps + steps):
             learning = self.schedule.learners(step)
             obs = self._obs
@@ -299,9 +319,12 @@ class SoCDQNCatch(_CatchDQNLearner):
                 low.observe(Transition(obs[LOW], action, rewards[LOW], low_discount, next_obs[LOW]))
             info = infos[HIGH]
             if info["interval_end"] and HIGH in learning:
-                high_discount = 0.0 if terminated else self.high_gamma ** info["interval_length"]
-                reward = info["interval_reward"]
-                high.observe(Transition(self._interval_obs, self._message, reward, high_discount, next_obs[HIGH]))
+                length = info["interval_length"]
+                high_discount = 0.0 if terminated else self.high_gamma**length
+                transition = Transition(
+                    self._interval_obs, self._message, info["interval_reward"], high_discount, next_obs[HIGH]
+                )
+                high.observe(transition, int(length) if env_clock else 1)
             if env.agents:
                 self._obs, self._decision = next_obs, info["decision_step"]
             else:

@@ -41,6 +41,16 @@ as :mod:`baselines.linear.pac_boy`'s of the same seed. With the numba backend (t
 when numba is installed) training and evaluation run as the compiled loops of
 :mod:`baselines.tabular.soc_pac_boy_kernels` instead, with the same results bit for bit
 (tables, games, random streams).
+
+Transfer (paper, "Transfer Learning"): :meth:`SoCTabularPacBoy.pretrain` trains the ghost
+agents, the fruit agents or both with a uniformly random behaviour policy before the
+full game. What the pre-trained agents do afterwards is ``after_pretrain``'s: with
+``"keep_learning"`` (the default) every agent goes on learning in :meth:`~SoCTabularPacBoy.train`;
+with ``"frozen"`` (one reading of the paper's "the remaining agents are trained") the
+groups pre-trained so far keep their Q-values fixed, still acting in the aggregated
+policy, and only the other agents learn. Freezing goes through the driver's choice of
+the learning agents (:meth:`SoCTabularPacBoy._learning`), which the numba kernel gets as
+two flags, so both backends freeze alike.
 """
 
 from __future__ import annotations
@@ -63,7 +73,14 @@ from soc_envs.envs.pac_boy import FRUIT_AGENTS, GHOST_AGENTS, decomposition_spec
 from soc_envs.kernels import resolve_backend
 
 PRETRAIN_CHOICES = ("ghosts", "fruits", "both")
+AFTER_PRETRAIN_CHOICES = ("keep_learning", "frozen")
+"""What the agents pre-trained by :meth:`SoCTabularPacBoy.pretrain` do in :meth:`~SoCTabularPacBoy.train`."""
+KEEP_LEARNING, FROZEN = AFTER_PRETRAIN_CHOICES
 _FRUITS, _GHOSTS = frozenset(FRUIT_AGENTS), frozenset(GHOST_AGENTS)
+_AGENTS_OF = {"fruits": _FRUITS, "ghosts": _GHOSTS}
+"""The agents of each group of ``pretrained_groups``."""
+_GROUPS_OF = {"ghosts": frozenset({"ghosts"}), "fruits": frozenset({"fruits"}), "both": frozenset(_AGENTS_OF)}
+"""The groups :meth:`SoCTabularPacBoy.pretrain` trains, by its ``which``."""
 
 
 class SoCTabularPacBoy(PacBoyTableLearner):
@@ -83,6 +100,18 @@ class SoCTabularPacBoy(PacBoyTableLearner):
             give the same tables, games and random streams bit for bit, so the backend is a
             runtime choice: it is not saved, and :meth:`load` takes it as an argument. The
             resolved name is ``self.backend``.
+        after_pretrain: what the groups pre-trained by :meth:`pretrain` do in :meth:`train`
+            (:data:`AFTER_PRETRAIN_CHOICES`): ``"keep_learning"`` (default) they learn on
+            with the others; ``"frozen"``: their Q-values stay as pre-training left them
+            (they still act in Q_sum) and only the other agents learn. A group counts as
+            pre-trained from a ``pretrain(which, steps)`` call with ``steps > 0`` on
+            (``pretrained_groups``; ``"both"`` is both groups); with no such call
+            ``"frozen"`` changes nothing, and freezing both groups leaves nobody learning.
+            Tables copied in by :meth:`load_tables` are not frozen. Saved with a checkpoint,
+            as is ``pretrained_groups``.
+
+    Raises:
+        ValueError: ``after_pretrain`` is not one of :data:`AFTER_PRETRAIN_CHOICES` (before anything is built).
     """
 
     name = "soc_tabular"
@@ -100,7 +129,11 @@ class SoCTabularPacBoy(PacBoyTableLearner):
         fruit_probability: float = 0.5,
         eval_seed_base: int | None = None,
         backend: str = "auto",
+        after_pretrain: str = KEEP_LEARNING,
     ) -> None:
+        if not isinstance(after_pretrain, str) or after_pretrain not in AFTER_PRETRAIN_CHOICES:
+            raise ValueError(f"after_pretrain must be one of {AFTER_PRETRAIN_CHOICES}, got {after_pretrain!r}")
+        self.after_pretrain = str(after_pretrain)  # a numpy str_ too: keep the plain str
         super().__init__(seed, num_envs, max_steps, fruit_probability, eval_seed_base, decomposition_spec().graph())
         self.fruit_lr = check_lr("fruit_lr", fruit_lr)
         self.ghost_lr = check_lr("ghost_lr", ghost_lr)
@@ -118,6 +151,9 @@ class SoCTabularPacBoy(PacBoyTableLearner):
         self.fruit_q = np.zeros((maze.NUM_FRUITS, cells, actions), dtype=np.float64)
         self.ghost_q = np.zeros((1 if self.share_ghost_table else maze.NUM_GHOSTS, cells, cells, actions))
         self.pretrain_steps = 0
+        self.pretrained_groups: frozenset[str] = frozenset()
+        """The groups pre-trained so far, ``"fruits"`` and / or ``"ghosts"`` (by :meth:`pretrain` with steps > 0)."""
+        self._trainable = self._everyone  # who learns in train(): everyone but the frozen agents
         self._memo: tuple[PacBoyState, np.ndarray, np.ndarray] | None = None
         self._pretrain: AutoResetGames | None = None
         self._pretrain_explore: BatchUniforms | None = None
@@ -158,7 +194,11 @@ class SoCTabularPacBoy(PacBoyTableLearner):
         heads = self._heads
         if heads is None or heads[0].size != self.fruit_q.size or heads[1].size != self.ghost_q.size:
             heads = self._heads = tuple(np.full(q.size, -1, dtype=np.int64) for q in (self.fruit_q, self.ghost_q))
-        soc_pac_boy_kernels.train_kernel(batch_steps, state_arrays, *game, *explore, tables, settings, *powers, heads)
+        learning = self._learning()  # the schedule is parallel (checked): the same agents at every step
+        learn = (not _FRUITS.isdisjoint(learning), not _GHOSTS.isdisjoint(learning))
+        soc_pac_boy_kernels.train_kernel(
+            batch_steps, state_arrays, *game, *explore, tables, settings, learn, *powers, heads
+        )
         self._train.state, self._memo = state, None
         self.env_steps += batch_steps * b
         return True
@@ -321,11 +361,22 @@ class SoCTabularPacBoy(PacBoyTableLearner):
     def _epsilon(self) -> float:
         return self.epsilon
 
+    def _learning(self) -> frozenset[str]:
+        """The agents that learn at the next training step: the schedule's, less the frozen ones.
+
+        With ``after_pretrain="frozen"`` the groups of ``pretrained_groups`` are left out
+        (possibly everyone: then nobody learns); otherwise this is the driver's set itself.
+        """
+        learning = super()._learning()
+        if learning is self._everyone:  # parallel: one set, computed when the frozen groups change
+            return self._trainable
+        return learning & self._trainable
+
     def _learn(self, state: PacBoyState, actions: np.ndarray, outcome: PacBoyStep, learning: frozenset[str]) -> None:
         """Update the fruit agents if ``learning`` holds any, the ghost agents likewise.
 
-        Pac-Boy's agents learn in parallel (``learning`` is all of them); :meth:`pretrain`
-        passes one kind or both.
+        Pac-Boy's agents learn in parallel (``learning`` is :meth:`_learning`'s: all of them,
+        less any frozen group); :meth:`pretrain` passes one kind or both.
         """
         fruits, ghosts = not _FRUITS.isdisjoint(learning), not _GHOSTS.isdisjoint(learning)
         self._update(state, actions, outcome, fruits, ghosts)
@@ -401,11 +452,17 @@ class SoCTabularPacBoy(PacBoyTableLearner):
         ``pretrain_steps``). With a random policy neither kind of agent affects the
         other's transitions, so "both" trains them as separately as the paper's
         "separately pre-trained fruit and ghost agents".
+
+        With ``steps > 0`` the ``which`` groups join ``pretrained_groups``: under
+        ``after_pretrain="frozen"`` they learn no more in :meth:`train` (pre-training
+        them again still trains them).
         """
         which = check_choice("which", which, PRETRAIN_CHOICES)
         steps = self._check_steps(steps)
         self._start_pretraining()
         learning = {"ghosts": _GHOSTS, "fruits": _FRUITS, "both": self._everyone}[which]
+        if steps:
+            self._set_pretrained(self.pretrained_groups | _GROUPS_OF[which])
         uniform = np.full(self.num_envs, maze.NUM_ACTIONS)
         for _ in range(steps // self.num_envs):
             state = self._pretrain.state
@@ -413,6 +470,14 @@ class SoCTabularPacBoy(PacBoyTableLearner):
             outcome = self._pretrain.step(actions)
             self._learn(state, actions, outcome, learning)
             self.pretrain_steps += self.num_envs
+
+    def _set_pretrained(self, groups: frozenset[str]) -> None:
+        """Record the pre-trained ``groups`` and, when frozen, take their agents out of :meth:`_learning`."""
+        self.pretrained_groups = frozenset(groups)
+        self._trainable = self._everyone
+        if self.after_pretrain == FROZEN:
+            for group in self.pretrained_groups:
+                self._trainable = self._trainable - _AGENTS_OF[group]
 
     def _start_pretraining(self) -> None:
         """Build the pre-training games and their action stream, once."""
@@ -452,6 +517,8 @@ class SoCTabularPacBoy(PacBoyTableLearner):
             "gamma": self.gamma,
             "epsilon": self.epsilon,
             "share_ghost_table": self.share_ghost_table,
+            # only when not the default: the config (and checkpoint) of a default learner stays as it was
+            **({"after_pretrain": self.after_pretrain} if self.after_pretrain != KEEP_LEARNING else {}),
         }
 
     def _arrays(self) -> dict[str, np.ndarray]:
@@ -461,10 +528,15 @@ class SoCTabularPacBoy(PacBoyTableLearner):
         pretraining = None
         if self._pretrain is not None:
             pretraining = {"games": self._pretrain.state_dict(), "explore": self._pretrain_explore.state_dict()}
-        return {"pretrain_steps": self.pretrain_steps, "pretraining": pretraining}
+        groups = sorted(self.pretrained_groups)
+        return {"pretrain_steps": self.pretrain_steps, "pretraining": pretraining, "pretrained_groups": groups}
 
     def _load_extra_state(self, extra: dict[str, Any]) -> None:
         self.pretrain_steps = check_int("pretrain_steps", extra["pretrain_steps"], minimum=0)
+        groups = extra.get("pretrained_groups", [])  # absent from checkpoints older than after_pretrain
+        if not isinstance(groups, list) or not all(isinstance(g, str) and g in _AGENTS_OF for g in groups):
+            raise ValueError(f"pretrained_groups {groups!r} are not among {sorted(_AGENTS_OF)}")
+        self._set_pretrained(frozenset(groups))
         if extra["pretraining"] is not None:
             self._start_pretraining()
             self._pretrain.load_state_dict(extra["pretraining"]["games"])

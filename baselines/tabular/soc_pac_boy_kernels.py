@@ -11,7 +11,9 @@ tested):
 3. the fruit, then the ghost Q-learning updates of the batch, targets from the tables as
    they were before the update, applied as :func:`baselines.tabular.updates.sequential_update`
    applies them (:func:`sequential_update` here: its closed form, its lr = 1 shortcut, and
-   numpy's pairwise summation inside ``np.add.reduceat``).
+   numpy's pairwise summation inside ``np.add.reduceat``), each only for the groups that
+   learn (``learn``: the learner's :meth:`~baselines.tabular.soc_pac_boy.SoCTabularPacBoy._learning`,
+   less any group frozen after pre-training).
 
 :func:`evaluate_kernel` plays the greedy policy on one game the same way.
 
@@ -274,6 +276,7 @@ def train_kernel(
     explore_generators,
     tables,
     settings,
+    learn,
     fruit_powers,
     ghost_powers,
     heads,
@@ -294,6 +297,9 @@ def train_kernel(
         tables: ``(fruit_q float64[75, 76, 4], ghost_q float64[G, 76, 76, 4], ghost_table_of int64[2])``.
         settings: ``(probability, max_steps, fruit_reward, ghost_reward, epsilon, gamma,
             fruit_lr, ghost_lr)``.
+        learn: ``(fruits, ghosts)``, bools: whether the fruit agents, the ghost agents
+            learn (the numpy learner's ``_learn`` on :meth:`_learning`'s agents); a group
+            that does not learn is neither read for targets nor written.
         fruit_powers: ``(1 - fruit_lr) ** np.arange(75 B + 1)``, computed by numpy.
         ghost_powers: ``(1 - ghost_lr) ** np.arange(2 B + 1)``, likewise.
         heads: ``(int64[fruit_q.size], int64[ghost_q.size])`` scratch of :func:`sequential_update`,
@@ -302,6 +308,7 @@ def train_kernel(
     pacboy, ghosts, fruits, t = state
     fruit_q, ghost_q, ghost_table_of = tables
     probability, max_steps, fruit_reward, ghost_reward, epsilon, gamma, fruit_lr, ghost_lr = settings
+    learn_fruits, learn_ghosts = learn
     batch = pacboy.shape[0]
     scores = np.empty((batch, _ACTIONS))
     actions = np.empty(batch, dtype=np.int64)
@@ -334,53 +341,56 @@ def train_kernel(
             ended[b] = not any_fruit(fruits, b)  # terminated
             if ended[b] or t[b] >= max_steps:
                 reset_game(b, state, probability, game)
-        k = 0  # learn: the fruit agents, then the ghost agents
-        for b in range(batch):
-            k = _fruit_updates(
-                b,
-                slots,
-                counts[b],
-                pac0[b],
-                actions[b],
-                eaten[b],
-                ended[b],
-                after_pac[b],
-                fruit_q,
-                (fruit_reward, gamma),
-                fruit_out,
-                k,
+        # learn: the fruit agents, then the ghost agents (those that learn)
+        if learn_fruits:
+            k = 0
+            for b in range(batch):
+                k = _fruit_updates(
+                    b,
+                    slots,
+                    counts[b],
+                    pac0[b],
+                    actions[b],
+                    eaten[b],
+                    ended[b],
+                    after_pac[b],
+                    fruit_q,
+                    (fruit_reward, gamma),
+                    fruit_out,
+                    k,
+                )
+            distinct = batch == 1  # one env's fruit agents own distinct slots
+            sequential_update(
+                fruit_flat, fruit_out[0], fruit_out[1], k, fruit_lr, distinct, fruit_powers, fruit_head, link, weights
             )
-        distinct = batch == 1  # one env's fruit agents own distinct slots
-        sequential_update(
-            fruit_flat, fruit_out[0], fruit_out[1], k, fruit_lr, distinct, fruit_powers, fruit_head, link, weights
-        )
-        for b in range(batch):
-            _ghost_updates(
-                b,
-                pac0[b],
-                ghosts0[b],
-                actions[b],
-                contact,
-                ended[b],
-                after_pac[b],
-                after_ghosts[b],
-                ghost_q,
-                ghost_table_of,
-                (ghost_reward, gamma),
-                ghost_out,
+        if learn_ghosts:
+            for b in range(batch):
+                _ghost_updates(
+                    b,
+                    pac0[b],
+                    ghosts0[b],
+                    actions[b],
+                    contact,
+                    ended[b],
+                    after_pac[b],
+                    after_ghosts[b],
+                    ghost_q,
+                    ghost_table_of,
+                    (ghost_reward, gamma),
+                    ghost_out,
+                )
+            sequential_update(
+                ghost_flat,
+                ghost_out[0],
+                ghost_out[1],
+                batch * _GHOSTS,
+                ghost_lr,
+                False,
+                ghost_powers,
+                ghost_head,
+                link,
+                weights,
             )
-        sequential_update(
-            ghost_flat,
-            ghost_out[0],
-            ghost_out[1],
-            batch * _GHOSTS,
-            ghost_lr,
-            False,
-            ghost_powers,
-            ghost_head,
-            link,
-            weights,
-        )
 
 
 @jit
