@@ -319,3 +319,20 @@ def test_every_experiment_has_a_check_answering_each_claim():
 
     assert set(CLAIM_CHECKS) == set(EXPERIMENTS)
     assert all(v.outcome == NOT_TESTED for v in check_claims(EXPERIMENTS["catch24"], []))
+
+
+def test_decision_experiments_report_whether_the_readings_differ():
+    clock = []
+    for i, method in enumerate(EXPERIMENTS["catch_asi_clock"].methods):
+        faster = method.name == "asi=16,env_steps"
+        clock += rows_for(method.name, noisy(ramp(-0.9, 0.9, 30, 5 if faster else 25), seed=i))
+    assert outcomes("catch_asi_clock", clock) == [SUPPORTED]
+    same = [r for r in clock if r["method"].endswith("decisions")]
+    same += [{**r, "method": r["method"].replace("decisions", "env_steps")} for r in same]
+    assert outcomes("catch_asi_clock", same) == [NOT_SUPPORTED]
+    transfer = []
+    for method in EXPERIMENTS["pacboy_transfer_readings"].methods:
+        final = 20.0 if method.name == "both,frozen" else 30.0
+        transfer += rows_for(method.name, noisy([0.0] * 10 + [final] * 10, sd=0.5, seed=len(transfer)))
+    assert outcomes("pacboy_transfer_readings", transfer) == [SUPPORTED]
+    assert outcomes("pacboy_transfer_readings", [r for r in transfer if "both" not in r["method"]]) == [NOT_TESTED]

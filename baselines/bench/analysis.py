@@ -335,19 +335,8 @@ def _optimizer(ctx: Context) -> list[Verdict]:
     if len(readings) != 2 or any(f"{a}_{r}" not in m for a in ("soc", "flat") for r in readings):
         return _missing(claims, "an (agent, reading) pair is missing")
     first, second = readings
-    rule = f"for SoC or flat, the mean score over epochs of one reading better than the other's ({BETTER_RULE})"
-    few = _few_seeds(claims[0], rule, *m.values())
-    comparisons = {
-        f"{agent} {second} vs {first}": compare(m[f"{agent}_{second}"].seed_auc, m[f"{agent}_{first}"].seed_auc)
-        for agent in ("soc", "flat")
-    }
-    evidence = "; ".join(f"{name}: {c.text()}" for name, c in comparisons.items())
-    if few:
-        out = [few]
-    elif any(c.better or c.worse for c in comparisons.values()):
-        out = [Verdict(claims[0], SUPPORTED, rule, evidence)]
-    else:
-        out = [Verdict(claims[0], NOT_SUPPORTED, rule, evidence)]
+    pairs = {f"{agent} {second} vs {first}": (f"{agent}_{second}", f"{agent}_{first}") for agent in ("soc", "flat")}
+    out = [_differs(claims[0], ctx, pairs, "auc")]
     if len(claims) > 1:
         per_reading = [_soc_faster(claims[1], m[f"soc_{r}"], m[f"flat_{r}"], f"{r}: ") for r in readings]
         outcomes = {v.outcome for v in per_reading}
@@ -361,6 +350,39 @@ def _optimizer(ctx: Context) -> list[Verdict]:
             )
         )
     return out
+
+
+def _differs(claim: str, ctx: Context, pairs: dict[str, tuple[str, str]], measure: str) -> Verdict:
+    """Supported when, for some pair (A, B), A's per-seed ``measure`` ("auc" or "final") is better or worse than B's."""
+    rule = f"for some pair, one side's {'mean score over epochs' if measure == 'auc' else 'final score'} better than "
+    rule += f"the other's ({BETTER_RULE})"
+    m = _by_name(ctx.summaries)
+    missing = [name for pair in pairs.values() for name in pair if name not in m]
+    if missing:
+        return Verdict(claim, NOT_TESTED, rule, f"missing methods {missing}")
+    few = _few_seeds(claim, rule, *(m[name] for pair in pairs.values() for name in pair))
+    if few:
+        return few
+    values = {name: getattr(m[name], f"seed_{measure}") for pair in pairs.values() for name in pair}
+    comparisons = {label: compare(values[a], values[b]) for label, (a, b) in pairs.items()}
+    evidence = "; ".join(f"{label}: {c.text()}" for label, c in comparisons.items())
+    differs = any(c.better or c.worse for c in comparisons.values())
+    return Verdict(claim, SUPPORTED if differs else NOT_SUPPORTED, rule, evidence)
+
+
+def _asi_clock(ctx: Context) -> list[Verdict]:
+    (claim,) = ctx.experiment.claims
+    asis = sorted({int(m.params["asi"]) for m in ctx.experiment.methods})
+    pairs = {f"asi {a} env_steps vs decisions": (f"asi={a},env_steps", f"asi={a},decisions") for a in asis}
+    return [_differs(claim, ctx, pairs, "auc")]
+
+
+def _transfer_readings(ctx: Context) -> list[Verdict]:
+    (claim,) = ctx.experiment.claims
+    pairs = {
+        f"{w} frozen vs keep_learning": (f"{w},frozen", f"{w},keep_learning") for w in ("ghosts", "fruits", "both")
+    }
+    return [_differs(claim, ctx, pairs, "final")]
 
 
 def _sweep_values(s: list[MethodSummary], key: str) -> list[tuple[float, MethodSummary]]:
@@ -648,6 +670,8 @@ CLAIM_CHECKS: dict[str, Callable[[Context], list[Verdict]]] = {
     "catch_comm_reward": _comm_reward,
     "catch_asi": _asi,
     "catch_comm_penalty": _penalty,
+    "catch_asi_clock": _asi_clock,
+    "pacboy_transfer_readings": _transfer_readings,
     "pacboy": _pac_boy,
     "pacboy_transfer": _transfer,
     "fruit1": _fruit1,

@@ -5,6 +5,7 @@ soc-bench run EXPERIMENT [--budget smoke|quick|paper] [--seeds N] [--out DIR] [-
 [--device cpu|cuda] [--backend local|ray] [--ray-address ADDR] [--allow-dirty]
 soc-bench plot DIR
 soc-bench report DIR
+soc-bench table DIR [DIR ...] | soc-bench table --update README.md
 soc-bench speed [--json] [--quick] [--seconds S] [--only REGEX] [--in-process]
 """
 
@@ -19,7 +20,7 @@ from pathlib import Path
 from baselines.bench import results
 from baselines.bench.analysis import experiment_summaries
 from baselines.bench.experiments import EXPERIMENTS, Experiment
-from baselines.bench.report import summary_table, write_report
+from baselines.bench.report import results_table, summary_table, update_table, write_report
 from baselines.bench.runner import BACKENDS, BUDGETS, DEVICES, get_experiment, run_experiment
 
 
@@ -126,6 +127,11 @@ def _main(argv: list[str] | None) -> int:
     for name in ("plot", "report"):
         sub = commands.add_parser(name, help=f"{name} a results folder")
         sub.add_argument("folder", type=Path)
+    table = commands.add_parser("table", help="a Markdown table of every claim's verdict in results folders")
+    table.add_argument("folders", type=Path, nargs="*", help="results folders")
+    table.add_argument(
+        "--update", type=Path, default=None, help="rewrite the table region of this Markdown file (e.g. README.md)"
+    )
     from baselines.bench import speed
 
     speed.add_arguments(commands.add_parser("speed", help="steps/s of our envs and learners against references"))
@@ -146,6 +152,18 @@ def _main(argv: list[str] | None) -> int:
         try:
             return _run(args)
         except ValueError as exc:  # a bad value found past argparse (e.g. a folder of another run)
+            print(f"soc-bench: error: {exc}", file=sys.stderr)
+            return 2
+    if args.command == "table":
+        try:
+            if args.update is not None:
+                print(update_table(args.update))
+                return 0
+            if not args.folders:
+                parser.error("table needs results folders or --update FILE")
+            print(results_table(args.folders))
+            return 0
+        except (ValueError, OSError) as exc:
             print(f"soc-bench: error: {exc}", file=sys.stderr)
             return 2
     if args.command == "plot":

@@ -89,7 +89,8 @@ class Experiment:
 def _catch_budgets(paper_epochs: int) -> dict[str, Budget]:
     return {
         "smoke": Budget(epochs=2, train_steps=200, eval_steps=100, seeds=1),
-        "quick": Budget(epochs=15, train_steps=1000, eval_steps=500, seeds=2),
+        # 3 seeds: the fewest with which a claim can be tested (baselines/bench/statistics.py MIN_SEEDS)
+        "quick": Budget(epochs=15, train_steps=1000, eval_steps=500, seeds=3),
         "paper": Budget(epochs=paper_epochs, train_steps=1000, eval_steps=1000, seeds=5),
     }
 
@@ -97,8 +98,9 @@ def _catch_budgets(paper_epochs: int) -> dict[str, Budget]:
 PACBOY_BUDGETS = {
     "smoke": Budget(epochs=2, train_steps=300, eval_steps=300, seeds=1, pretrain_steps=1000),
     # SB3 DQN trains at about 150 steps/s here (learning frequency 1): 8 x 5k steps per run
-    # keeps the four-method experiment near 15 minutes with --jobs 2
-    "quick": Budget(epochs=8, train_steps=5_000, eval_steps=5_000, seeds=2, pretrain_steps=100_000),
+    # keeps the four-method experiment near 15 minutes with --jobs 2 at 3 seeds (the fewest
+    # with which a claim can be tested, baselines/bench/statistics.py MIN_SEEDS)
+    "quick": Budget(epochs=8, train_steps=5_000, eval_steps=5_000, seeds=3, pretrain_steps=100_000),
     "paper": Budget(epochs=100, train_steps=20_000, eval_steps=10_000, seeds=5, pretrain_steps=100_000),
 }
 
@@ -205,6 +207,22 @@ EXPERIMENTS: dict[str, Experiment] = {
             notes="(decided) paper budget 100 epochs of 20k training steps",
         ),
         Experiment(
+            name="catch_asi_clock",
+            reproduces="Decision: the high agent's schedules (epsilon, learning start and frequency, target sync) "
+            "counted in its decisions or in env steps, at asi 4 and 16 on 24x24 Catch (docs/protocol.md)",
+            methods=tuple(
+                Method(f"asi={a},{clock}", "soc_dqn", {"size": 24, "asi": a, "high_clock": clock}, {"asi": a})
+                for a in (4, 16)
+                for clock in ("decisions", "env_steps")
+            ),
+            budgets={
+                **_catch_budgets(300),
+                "quick": Budget(epochs=60, train_steps=1000, eval_steps=500, seeds=3),
+            },
+            claims=("counting the high agent's schedules in env steps changes what it learns",),
+            notes="(decided) 24x24 rather than the sweep's 84x84 to keep the decision cheap; quick = 60 epochs",
+        ),
+        Experiment(
             name="pacboy_transfer",
             reproduces="Figure 'Pre-training' on Pac-Boy: ghost / fruit / both pre-trained vs none",
             methods=tuple(
@@ -215,6 +233,23 @@ EXPERIMENTS: dict[str, Experiment] = {
             kind="pac_boy",
             claims=("pre-trained agents give a clear boost early on",),
             notes="(decided) 100k steps (quick and paper budgets) of random-behaviour pre-training",
+        ),
+        Experiment(
+            name="pacboy_transfer_readings",
+            reproduces="Decision: after the transfer, the pre-trained agents keep learning or are frozen "
+            "('the remaining agents are trained'); Pac-Boy, ghost / fruit / both pre-trained (docs/protocol.md)",
+            methods=(
+                Method("none", "soc_tabular"),
+                *(
+                    Method(f"{which},{after}", "soc_tabular", {"pretrain": which, "after_pretrain": after})
+                    for which in ("ghosts", "fruits", "both")
+                    for after in ("keep_learning", "frozen")
+                ),
+            ),
+            budgets=PACBOY_BUDGETS,
+            kind="pac_boy",
+            claims=("freezing the pre-trained agents changes the final score",),
+            notes="(decided) 100k steps of random-behaviour pre-training, as pacboy_transfer",
         ),
     )
 }

@@ -118,3 +118,82 @@ def write_report(experiment: Experiment, rows: list[dict[str, Any]], folder: Pat
 
     write_atomic(path, "\n".join(lines))
     return path
+
+
+def read_folder(folder: Path) -> tuple[Experiment, dict[str, Any], list[dict[str, Any]]]:
+    """The experiment, config.json and rows of a results folder.
+
+    Raises:
+        ValueError: the folder has no readable config.json, or names an unknown experiment.
+    """
+    from baselines.bench.results import read_csv
+    from baselines.bench.runner import get_experiment
+
+    path = folder / "config.json"
+    try:
+        config = json.loads(path.read_text())
+        experiment = get_experiment(config["experiment"])
+    except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
+        raise ValueError(f"{folder}: not a soc-bench results folder ({type(error).__name__}: {error})") from None
+    return experiment, config, read_csv(folder / "results.csv")
+
+
+def results_table(folders: list[Path], link_root: Path | None = None) -> str:
+    """A Markdown table with one row per claim of each results folder: budget, verdict, evidence.
+
+    Built by the same checks as the reports (:func:`baselines.bench.analysis.check_claims`),
+    so a README table made with it carries no hand-copied number. Links are relative to
+    ``link_root`` (default: the current folder).
+    """
+    lines = [
+        "| experiment | budget | claim | verdict | evidence (95% CIs over seeds) |",
+        "|---|---|---|---|---|",
+    ]
+    for folder in folders:
+        experiment, config, rows = read_folder(folder)
+        budget = config.get("budget", {})
+        seeds = len(config.get("seeds", []))
+        link = folder / "report.md"
+        if link_root is not None:
+            link = link.relative_to(link_root) if link.is_relative_to(link_root) else link
+        where = f"{config.get('budget_name', '?')}: {budget.get('epochs')} epochs, {seeds} seeds"
+        for verdict in check_claims(experiment, rows):
+            evidence = verdict.evidence.replace("|", "/")
+            lines.append(
+                f"| [{experiment.name}]({link.as_posix()}) | {where} | {verdict.claim} | **{verdict.outcome}** "
+                f"| {evidence} |"
+            )
+    return "\n".join(lines)
+
+
+TABLE_BEGIN = "<!-- soc-bench table begin:"
+TABLE_END = "<!-- soc-bench table end -->"
+
+
+def table_region(text: str) -> tuple[int, int, list[str]]:
+    """Where the generated table sits in ``text`` and the folders its begin marker names.
+
+    The region is ``<!-- soc-bench table begin: FOLDER ... -->`` ... ``<!-- soc-bench table end -->``.
+
+    Raises:
+        ValueError: no such region.
+    """
+    start = text.find(TABLE_BEGIN)
+    end = text.find(TABLE_END, start)
+    if start < 0 or end < 0:
+        raise ValueError(f"no '{TABLE_BEGIN} ... -->' ... '{TABLE_END}' region")
+    marker_end = text.index("-->", start)
+    folders = text[start + len(TABLE_BEGIN) : marker_end].split()
+    return marker_end + len("-->"), end, folders
+
+
+def update_table(path: Path) -> str:
+    """Rebuild the table region of Markdown file ``path`` from the folders its marker names; return the table."""
+    text = path.read_text()
+    body_start, body_end, folders = table_region(text)
+    root = path.parent
+    table = results_table([root / f for f in folders], link_root=root)
+    from baselines.bench.results import write_atomic
+
+    write_atomic(path, text[:body_start] + "\n" + table + "\n" + text[body_end:])
+    return table

@@ -149,7 +149,7 @@ def _decode(tree: Any, zf: zipfile.ZipFile) -> Any:
     if not isinstance(tree, dict):
         return tree
     if len(tree) == 1:
-        (tag, body), = tree.items()
+        ((tag, body),) = tree.items()
         if tag == "$array":
             return _load_array(zf, body)
         if tag == "$scalar":
