@@ -50,7 +50,7 @@ def plot_experiment(experiment: Experiment, rows: list[dict[str, Any]], out: Pat
     order = [m.name for m in experiment.methods]
     score = curves(rows)
     seeds = max((t.shape[0] for t in score.values()), default=0)
-    title = f"{experiment.name} ({budget} budget, {seeds} seed{'s' if seeds != 1 else ''})"
+    title = f"{experiment.name} ({budget} budget, {seeds} seed{'s' if seeds != 1 else ''}; mean, 95% CI)"
     if experiment.kind == "sweep":
         summaries = experiment_summaries(experiment, rows)
         has_comm = any(s.comm_prob is not None for s in summaries) and experiment.sweep == "comm_penalty"
