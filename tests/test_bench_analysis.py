@@ -336,3 +336,11 @@ def test_decision_experiments_report_whether_the_readings_differ():
         transfer += rows_for(method.name, noisy([0.0] * 10 + [final] * 10, sd=0.5, seed=len(transfer)))
     assert outcomes("pacboy_transfer_readings", transfer) == [SUPPORTED]
     assert outcomes("pacboy_transfer_readings", [r for r in transfer if "both" not in r["method"]]) == [NOT_TESTED]
+
+
+def test_pac_boy_optimizer_rule():
+    rows = []
+    for i, method in enumerate(EXPERIMENTS["pacboy_optimizer"].methods):
+        better = method.name == "dqn_clipped_rmsprop"
+        rows += rows_for(method.name, noisy(ramp(-50.0, 10.0, 20, 5 if better else 18), sd=0.5, seed=i))
+    assert outcomes("pacboy_optimizer", rows) == [SUPPORTED]

@@ -385,6 +385,17 @@ def _transfer_readings(ctx: Context) -> list[Verdict]:
     return [_differs(claim, ctx, pairs, "final")]
 
 
+def _pac_boy_optimizer(ctx: Context) -> list[Verdict]:
+    (claim,) = ctx.experiment.claims
+    readings = tuple(dict.fromkeys(m.name.split("_", 2)[2] for m in ctx.experiment.methods))
+    first, second = readings
+    pairs = {
+        f"{variant} {second} vs {first}": (f"{variant}_{second}", f"{variant}_{first}")
+        for variant in ("dqn_clipped", "dqn_scaled")
+    }
+    return [_differs(claim, ctx, pairs, "auc")]
+
+
 def _sweep_values(s: list[MethodSummary], key: str) -> list[tuple[float, MethodSummary]]:
     return sorted(((x.params[key], x) for x in s if key in x.params), key=lambda t: t[0])
 
@@ -672,6 +683,7 @@ CLAIM_CHECKS: dict[str, Callable[[Context], list[Verdict]]] = {
     "catch_comm_penalty": _penalty,
     "catch_asi_clock": _asi_clock,
     "pacboy_transfer_readings": _transfer_readings,
+    "pacboy_optimizer": _pac_boy_optimizer,
     "pacboy": _pac_boy,
     "pacboy_transfer": _transfer,
     "fruit1": _fruit1,

@@ -223,6 +223,25 @@ EXPERIMENTS: dict[str, Experiment] = {
             notes="(decided) 24x24 rather than the sweep's 84x84 to keep the decision cheap; quick = 60 epochs",
         ),
         Experiment(
+            name="pacboy_optimizer",
+            reproduces="Pac-Boy, DQN-clipped and DQN-scaled (SB3) under the two readings of the table's "
+            "'momentum 0.95'; decides the optimizer with catch24_optimizer (docs/protocol.md)",
+            methods=tuple(
+                Method(f"{variant}_{reading}", variant, {"env": "pac_boy", **fields})
+                for reading, fields in OPTIMIZER_READINGS.items()
+                for variant in ("dqn_clipped", "dqn_scaled")
+            ),
+            budgets={
+                "smoke": PACBOY_BUDGETS["smoke"],
+                # the protocol issue asks for at least 100k steps: 20 x 5k, epsilon annealed over all of it
+                "quick": Budget(epochs=20, train_steps=5_000, eval_steps=5_000, seeds=3),
+                "paper": PACBOY_BUDGETS["paper"],
+            },
+            kind="pac_boy",
+            claims=("the optimizer reading changes what the agents learn",),
+            notes="(decided) readings in baselines/dqn/paper_table.py OPTIMIZER_READINGS; quick = 100k training steps",
+        ),
+        Experiment(
             name="pacboy_transfer",
             reproduces="Figure 'Pre-training' on Pac-Boy: ghost / fruit / both pre-trained vs none",
             methods=tuple(
