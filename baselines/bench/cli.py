@@ -1,8 +1,9 @@
 """``soc-bench``: list, run, plot and report the paper's experiments.
 
-soc-bench list
+soc-bench list [--learners]
 soc-bench run EXPERIMENT [--budget smoke|quick|paper] [--seeds N] [--out DIR] [--jobs J]
 [--device cpu|cuda] [--backend local|ray] [--ray-address ADDR] [--allow-dirty]
+[--method NAME=module:Attribute ...] [--method-kwargs NAME=JSON|NAME=@file.json ...] [--only NAME,NAME]
 soc-bench plot DIR
 soc-bench report DIR
 soc-bench table DIR [DIR ...] | soc-bench table --update README.md
@@ -19,12 +20,25 @@ from pathlib import Path
 
 from baselines.bench import results
 from baselines.bench.analysis import experiment_summaries
-from baselines.bench.experiments import EXPERIMENTS, Experiment
+from baselines.bench.experiments import (
+    EXPERIMENTS,
+    Experiment,
+    experiment_from_config,
+    parse_method_specs,
+    with_methods,
+)
 from baselines.bench.report import results_table, summary_table, update_table, write_report
-from baselines.bench.runner import BACKENDS, BUDGETS, DEVICES, get_experiment, run_experiment
+from baselines.bench.runner import BACKENDS, BUDGETS, DEVICES, RunsFailed, get_experiment, run_experiment
 
 
-def _list(_: argparse.Namespace) -> int:
+def _list(args: argparse.Namespace) -> int:
+    if args.learners:
+        from baselines.bench.registry import available_learners
+
+        for info in available_learners():
+            print(f"{info.name:18s} {info.target:55s} {info.origin}")
+        print("(any 'module:Attribute' import path works too: soc-bench run EXPERIMENT --method NAME=module:Attribute)")
+        return 0
     for experiment in EXPERIMENTS.values():
         print(f"{experiment.name}\n  reproduces: {experiment.reproduces}")
         print(f"  methods: {', '.join(m.name for m in experiment.methods)}")
@@ -38,11 +52,12 @@ def _list(_: argparse.Namespace) -> int:
 
 
 def _experiment_of(folder: Path) -> tuple[Experiment, str]:
+    """The folder's experiment with every method its config.json records (plugins included)."""
     config_path = folder / "config.json"
     if not config_path.exists():
         raise SystemExit(f"error: {folder} has no config.json (not a soc-bench results folder)")
     config = json.loads(config_path.read_text())
-    return get_experiment(config["experiment"]), config.get("budget_name", "")
+    return experiment_from_config(config), config.get("budget_name", "")
 
 
 def _plot(folder: Path) -> Path | None:
@@ -64,9 +79,12 @@ def _report(folder: Path, figure: Path | None) -> Path:
 
 def _run(args: argparse.Namespace) -> int:
     experiment = get_experiment(args.experiment)
+    added = parse_method_specs(args.method, args.method_kwargs)
+    only = None if args.only is None else [name.strip() for name in args.only.split(",") if name.strip()]
+    experiment = with_methods(experiment, added, only)
     out = Path(args.out or f"results/{experiment.name}-{args.budget}")
     rows = run_experiment(
-        experiment.name,
+        experiment,
         out,
         budget=args.budget,
         seeds=args.seeds,
@@ -84,7 +102,7 @@ def _run(args: argparse.Namespace) -> int:
         figure = None
     report = _report(out, figure)
     print()
-    print(summary_table(experiment_summaries(experiment, rows)))
+    print(summary_table(experiment_summaries(_experiment_of(out)[0], rows)))
     print(f"\nresults: {out / 'results.csv'}\nreport:  {report}")
     return 0
 
@@ -110,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="soc-bench", description="Reproduce the experiments of the SoC paper.")
     commands = parser.add_subparsers(dest="command", required=True)
-    commands.add_parser("list", help="the experiments and their cost per budget")
+    listing = commands.add_parser("list", help="the experiments and their cost per budget")
+    listing.add_argument("--learners", action="store_true", help="every learner name soc-bench can see, and its origin")
     run = commands.add_parser("run", help="run an experiment (resumes an existing --out folder)")
     run.add_argument("experiment", choices=sorted(EXPERIMENTS))
     run.add_argument("--budget", choices=BUDGETS, default="quick")
@@ -124,6 +143,21 @@ def _main(argv: list[str] | None) -> int:
     run.add_argument(
         "--allow-dirty", action="store_true", help="run the paper budget from a checkout with uncommitted changes"
     )
+    run.add_argument(
+        "--method",
+        action="append",
+        default=[],
+        metavar="NAME=LEARNER",
+        help="add a method: NAME=module:Attribute (a Learner class or factory) or NAME=registered_learner; repeatable",
+    )
+    run.add_argument(
+        "--method-kwargs",
+        action="append",
+        default=[],
+        metavar="NAME=JSON",
+        help="keyword arguments of an added method, as a JSON object or @file.json; repeatable",
+    )
+    run.add_argument("--only", default=None, metavar="NAME,NAME", help="run only these methods (built-in or added)")
     for name in ("plot", "report"):
         sub = commands.add_parser(name, help=f"{name} a results folder")
         sub.add_argument("folder", type=Path)
@@ -151,9 +185,12 @@ def _main(argv: list[str] | None) -> int:
             parser.error("--jobs must be >= 1")
         try:
             return _run(args)
-        except ValueError as exc:  # a bad value found past argparse (e.g. a folder of another run)
+        except (ValueError, TypeError) as exc:  # bad input found past argparse, before any run started
             print(f"soc-bench: error: {exc}", file=sys.stderr)
             return 2
+        except RunsFailed as exc:  # some runs raised; the others finished and their results are written
+            print(f"soc-bench: {exc}", file=sys.stderr)
+            return 1
     if args.command == "table":
         try:
             if args.update is not None:

@@ -11,7 +11,11 @@ value is marked **(decided)** in ``notes``.
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import re
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from baselines.dqn.paper_table import OPTIMIZER_READINGS
@@ -48,7 +52,9 @@ class Method:
 
     Attributes:
         name: unique within the experiment (the ``method`` column of results.csv).
-        learner: a name from :data:`baselines.bench.registry.LEARNERS`.
+        learner: a name from :data:`baselines.bench.registry.LEARNERS`, a learner an installed
+            package registers (entry-point group ``soc_envs.learners``), or an import path
+            ``module:Attribute`` (:mod:`baselines.bench.registry`).
         kwargs: constructor arguments (besides ``seed``).
         params: swept parameters recorded as extra columns (e.g. ``{"comm_reward": 0.1}``).
     """
@@ -354,3 +360,91 @@ SMALL_EXPERIMENTS = (
     ),
 )
 EXPERIMENTS.update({experiment.name: experiment for experiment in SMALL_EXPERIMENTS})
+
+
+# -- methods added on the command line (plugins) ----------------------------------------------
+
+METHOD_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.=,+-]*$")
+"""What a method name may look like (it names a folder): letters, digits and ``_ . = , + -``."""
+
+
+def parse_method_specs(methods: list[str], method_kwargs: list[str]) -> list[Method]:
+    """Methods from ``--method NAME=LEARNER`` and ``--method-kwargs NAME=JSON`` (or ``NAME=@file.json``).
+
+    ``LEARNER`` is an import path ``module:Attribute`` or a registered learner name; the
+    JSON must be an object of keyword arguments.
+
+    Raises:
+        ValueError: a malformed spec, a bad name, a duplicate, invalid JSON, or keyword
+            arguments for a method that is not added.
+    """
+    out: dict[str, Method] = {}
+    for spec in methods:
+        name, sep, learner = spec.partition("=")
+        if not sep or not name or not learner:
+            raise ValueError(f"--method {spec!r}: expected NAME=module:Attribute (or NAME=registered_learner)")
+        if not METHOD_NAME.match(name):
+            raise ValueError(f"--method {spec!r}: the name {name!r} must match {METHOD_NAME.pattern}")
+        if name in out:
+            raise ValueError(f"--method {name!r} is given twice")
+        out[name] = Method(name, learner)
+    for spec in method_kwargs:
+        name, sep, text = spec.partition("=")
+        if not sep or name not in out:
+            raise ValueError(
+                f"--method-kwargs {spec!r}: expected NAME=JSON for a method added with --method (added: {sorted(out)})"
+            )
+        if text.startswith("@"):
+            try:
+                text = Path(text[1:]).read_text()
+            except OSError as error:
+                raise ValueError(f"--method-kwargs {name}: cannot read {text[1:]!r} ({error})") from None
+        try:
+            kwargs = json.loads(text)
+        except json.JSONDecodeError as error:
+            raise ValueError(f"--method-kwargs {name}: not valid JSON ({error})") from None
+        if not isinstance(kwargs, dict):
+            raise ValueError(f"--method-kwargs {name}: expected a JSON object of keyword arguments, got {text!r}")
+        out[name] = dataclasses.replace(out[name], kwargs=kwargs)
+    return list(out.values())
+
+
+def with_methods(experiment: Experiment, extra: list[Method] = (), only: list[str] | None = None) -> Experiment:
+    """``experiment`` with ``extra`` methods added and, if ``only`` is given, just those methods.
+
+    Raises:
+        ValueError: an added method reuses a name of the experiment, or ``only`` names an
+            unknown method.
+    """
+    names = [m.name for m in experiment.methods]
+    clash = sorted({m.name for m in extra} & set(names))
+    if clash:
+        raise ValueError(f"method name(s) {clash} already belong to {experiment.name}; choose another --method NAME")
+    methods = (*experiment.methods, *extra)
+    if only is not None:
+        known = {m.name for m in methods}
+        unknown = sorted(set(only) - known)
+        if unknown:
+            raise ValueError(f"--only names unknown method(s) {unknown}; {experiment.name} has {sorted(known)}")
+        methods = tuple(m for m in methods if m.name in set(only))
+    return dataclasses.replace(experiment, methods=methods)
+
+
+def experiment_from_config(config: dict[str, Any]) -> Experiment:
+    """The experiment a results folder's ``config.json`` describes, with every method it records.
+
+    Raises:
+        ValueError: an unknown experiment name, or a method entry that is not a Method's fields.
+    """
+    name = config.get("experiment")
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; known: {sorted(EXPERIMENTS)}")
+    experiment = EXPERIMENTS[name]
+    recorded = config.get("methods")
+    if not recorded:
+        return experiment
+    try:
+        methods = tuple(Method(**m) for m in recorded)
+    except TypeError as error:
+        raise ValueError(f"config.json of {name}: a method entry is malformed ({error})") from None
+    return dataclasses.replace(experiment, methods=methods)

@@ -90,6 +90,18 @@ def write_report(experiment: Experiment, rows: list[dict[str, Any]], folder: Pat
         f"seeds {config.get('seeds')}",
         "- methods: " + "; ".join(f"`{m.name}` = {m.learner} {m.kwargs or ''}" for m in experiment.methods),
         f"- evaluation policy: {evaluation_policy(config)}",
+        *(
+            [
+                "- plugins: "
+                + "; ".join(
+                    f"`{name}` = `{p.get('import')}` ({p.get('package') or 'no installed package'} "
+                    f"{p.get('version') or ''})".replace(" )", ")")
+                    for name, p in config["plugins"].items()
+                )
+            ]
+            if config.get("plugins")
+            else []
+        ),
         f"- device: {config.get('device')}, backend: {config.get('backend')}",
         f"- decisions: {experiment.notes or 'none'}",
         f"- compute: {wall:.0f} s of training + evaluation summed over runs",
@@ -126,14 +138,14 @@ def read_folder(folder: Path) -> tuple[Experiment, dict[str, Any], list[dict[str
     Raises:
         ValueError: the folder has no readable config.json, or names an unknown experiment.
     """
+    from baselines.bench.experiments import experiment_from_config
     from baselines.bench.results import read_csv
-    from baselines.bench.runner import get_experiment
 
     path = folder / "config.json"
     try:
         config = json.loads(path.read_text())
-        experiment = get_experiment(config["experiment"])
-    except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
+        experiment = experiment_from_config(config)
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, AttributeError) as error:
         raise ValueError(f"{folder}: not a soc-bench results folder ({type(error).__name__}: {error})") from None
     return experiment, config, read_csv(folder / "results.csv")
 

@@ -35,6 +35,8 @@ BASE_COLUMNS = (
 
 RUN_FILE = "rows.csv"
 DONE_FILE = "done"
+ERROR_FILE = "error.txt"
+"""A run that raised leaves its traceback here (removed when it is retried)."""
 LOCK_FILE = ".lock"
 """The lock file of a results folder, ``folder/.lock``."""
 

@@ -7,6 +7,7 @@ Layout of an output folder::
     DIR/runs/<method>/seed_<k>/rows.csv           that run's rows
     DIR/runs/<method>/seed_<k>/checkpoint_<n>.ckpt the learner after n epochs (the last two n)
     DIR/runs/<method>/seed_<k>/done                the run finished
+    DIR/runs/<method>/seed_<k>/error.txt           the traceback of a run that raised (removed on retry)
 
 After each epoch a run saves ``checkpoint_<n+1>`` (atomically), then rewrites its
 ``rows.csv`` with n + 1 rows (atomically), then deletes ``checkpoint_<n-1>``, keeping the
@@ -23,9 +24,11 @@ with a ``done`` marker are skipped.
 from __future__ import annotations
 
 import concurrent.futures
+import json
 import multiprocessing
 import sys
 import time
+import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -33,7 +36,7 @@ from typing import Any
 from baselines.bench import results
 from baselines.bench.experiments import EXPERIMENTS, Budget, Experiment, Method
 from baselines.bench.machine import git_commit, machine, versions
-from baselines.bench.registry import TORCH_LEARNERS, build_learner, learner_class
+from baselines.bench.registry import LEARNERS, build_learner, check_kwargs, distribution_of, learner_class, takes_device
 from baselines.common.checkpoint import CheckpointError
 from baselines.common.evaluation import EVAL_EPSILON
 from baselines.common.learner import Learner, run_epochs
@@ -52,6 +55,8 @@ class Pair:
     seed: int
     budget: str
     device: str = "cpu"
+    definition: Method | None = None
+    """The method itself (for methods added on the command line); None: the experiment's ``method``."""
 
 
 def get_experiment(name: str) -> Experiment:
@@ -63,6 +68,17 @@ def get_experiment(name: str) -> Experiment:
 
 def _method(experiment: Experiment, name: str) -> Method:
     return next(m for m in experiment.methods if m.name == name)
+
+
+class RunsFailed(RuntimeError):
+    """Some (method, seed) runs raised; the others finished. ``failed`` names them ("method/seed_k")."""
+
+    def __init__(self, failed: list[str], out: Path) -> None:
+        self.failed = failed
+        super().__init__(
+            f"{len(failed)} run(s) failed: {', '.join(failed)} (the error of each is in {out}/runs/<method>/"
+            f"seed_<k>/{results.ERROR_FILE}; `soc-bench run` again retries them)"
+        )
 
 
 def _checkpoint(folder: Path, epochs_done: int) -> Path:
@@ -96,7 +112,7 @@ def _resume(folder: Path, learner: str, done: int) -> tuple[Learner | None, int]
 def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) -> list[dict[str, Any]]:
     """Run (or resume, or skip) one pair; return its rows."""
     experiment = get_experiment(pair.experiment)
-    method = _method(experiment, pair.method)
+    method = pair.definition or _method(experiment, pair.method)
     budget = experiment.budgets[pair.budget]
     folder = results.run_dir(out, pair.method, pair.seed)
     folder.mkdir(parents=True, exist_ok=True)
@@ -104,7 +120,8 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
     rows = results.read_csv(rows_path)
     if (folder / results.DONE_FILE).exists():
         return rows
-    if method.learner in TORCH_LEARNERS:
+    (folder / results.ERROR_FILE).unlink(missing_ok=True)  # a retry: the old error is stale
+    if takes_device(method.learner):
         import torch
 
         torch.set_num_threads(1)  # faster than 2 for these small nets on a 2-core machine
@@ -140,13 +157,28 @@ def _progress(label: str, budget: Budget, done: int, position: int, enabled: boo
     return tqdm(total=budget.epochs, initial=done, desc=label, position=position, unit="epoch", leave=True)
 
 
-def _run_pair_job(args: tuple[str, Pair, int, bool]) -> list[dict[str, Any]]:
+def _run_pair_job(args: tuple[str, Pair, int, bool]) -> str | None:
+    """Run one pair; return None, or its label ("method/seed_k") if it raised (the traceback is in its folder)."""
     out, pair, position, progress = args
-    return run_pair(Path(out), pair, position, progress)
+    try:
+        run_pair(Path(out), pair, position, progress)
+    except Exception:  # a learner's bug must not stop the other runs: record it, go on, report at the end
+        folder = results.run_dir(Path(out), pair.method, pair.seed)
+        folder.mkdir(parents=True, exist_ok=True)
+        results.write_atomic(folder / results.ERROR_FILE, traceback.format_exc())
+        label = f"{pair.method}/seed_{pair.seed}"
+        print(f"soc-bench: run {label} failed: {traceback.format_exc(limit=0).strip()}", file=sys.stderr)
+        return label
+    return None
 
 
 def resolved_config(experiment: Experiment, budget: str, seeds: int, device: str, backend: str) -> dict[str, Any]:
-    """Everything needed to tell what a folder holds and to rerun it."""
+    """Everything needed to tell what a folder holds and to rerun it.
+
+    ``plugins`` gives, for each method whose learner is not built in, its import path and
+    the installed package (and version) that provides it.
+    """
+    plugins = {m.name: distribution_of(m.learner) for m in experiment.methods if m.learner not in LEARNERS}
     return {
         "experiment": experiment.name,
         "reproduces": experiment.reproduces,
@@ -156,6 +188,7 @@ def resolved_config(experiment: Experiment, budget: str, seeds: int, device: str
         "device": device,
         "backend": backend,
         "methods": [asdict(m) for m in experiment.methods],
+        "plugins": plugins,
         "notes": experiment.notes,
         "claims": list(experiment.claims),
         "evaluation": {"epsilon": EVAL_EPSILON},
@@ -166,7 +199,7 @@ def resolved_config(experiment: Experiment, budget: str, seeds: int, device: str
 
 
 def run_experiment(
-    name: str,
+    name: str | Experiment,
     out: Path,
     budget: str = "quick",
     seeds: int | None = None,
@@ -179,11 +212,23 @@ def run_experiment(
 ) -> list[dict[str, Any]]:
     """Run every (method, seed) pair of experiment ``name``; return the merged rows.
 
+    ``name`` may be an :class:`Experiment` with methods added or left out
+    (:func:`~baselines.bench.experiments.with_methods`). Every method's learner is resolved
+    and its keyword arguments checked before any run starts (``ValueError`` /
+    ``TypeError``). A run that raises records its traceback in its folder
+    (``runs/<method>/seed_<k>/error.txt``) while the other runs go on; at the end
+    :class:`RunsFailed` names the failed runs, and running again retries them.
+
     Results at the ``paper`` budget are meant for ``docs/``: they must come from a clean
     commit, so a checkout with uncommitted changes raises ``ValueError`` unless
     ``allow_dirty`` (recorded in config.json, and said in the report).
     """
-    experiment = get_experiment(name)
+    experiment = get_experiment(name) if isinstance(name, str) else name
+    name = experiment.name
+    if not experiment.methods:
+        raise ValueError(f"{name}: no method to run")
+    for method in experiment.methods:
+        check_kwargs(method.learner, method.kwargs)
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {BUDGETS}, got {budget!r}")
     if backend not in BACKENDS:
@@ -203,40 +248,68 @@ def run_experiment(
         )
     previous = out / "config.json"
     if previous.exists():
-        _check_same_run(previous, config)
+        config = _merged_config(previous, config)
     results.write_json_atomic(previous, config)
     # seed-major: a campaign stopped part-way has the same seeds for every method
-    pairs = [Pair(name, m.name, s, budget, device) for s in range(seeds) for m in experiment.methods]
+    pairs = [Pair(name, m.name, s, budget, device, m) for s in range(seeds) for m in experiment.methods]
     jobs_args = [(str(out), pair, i if jobs > 1 else 0, progress) for i, pair in enumerate(pairs)]
     if backend == "ray":
-        _run_on_ray(jobs_args, ray_address)
+        failed = _run_on_ray(jobs_args, ray_address)
     elif jobs == 1:
-        for args in jobs_args:
-            _run_pair_job(args)
+        failed = [_run_pair_job(args) for args in jobs_args]
     else:
         context = multiprocessing.get_context("spawn")  # no forked torch/OpenMP state in the workers
         with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-            for future in [pool.submit(_run_pair_job, args) for args in jobs_args]:
-                future.result()
-    return results.merge_results(out)
+            failed = [future.result() for future in [pool.submit(_run_pair_job, args) for args in jobs_args]]
+    rows = results.merge_results(out)
+    failed = [label for label in failed if label is not None]
+    if failed:
+        raise RunsFailed(failed, out)
+    return rows
 
 
-def _check_same_run(path: Path, config: dict[str, Any]) -> None:
-    import json
+def _plain(value: Any) -> Any:
+    return json.loads(json.dumps(value, default=str))
 
-    old = json.loads(path.read_text())
-    for key in ("experiment", "budget_name", "budget", "methods"):
-        if json.loads(json.dumps(old.get(key), default=str)) != json.loads(json.dumps(config[key], default=str)):
+
+def _merged_config(path: Path, config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` for a folder that already holds ``path``, with every method recorded before.
+
+    The experiment and budget must be the same, and a method of the same name the same
+    method. New methods are added to the record, so a results folder can grow by ``--method``, and
+    ``--only`` keeps what it does not run.
+
+    Raises:
+        ValueError: the folder holds another experiment or budget, a method of the same name
+            with other settings, or an unreadable config.json.
+    """
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise ValueError(f"{path} is unreadable ({type(error).__name__}: {error}); use another --out") from None
+    for key in ("experiment", "budget_name", "budget"):
+        if _plain(old.get(key)) != _plain(config[key]):
             raise ValueError(
                 f"{path.parent} holds a different run ({key} differs: {old.get(key)!r}); use another --out"
             )
+    recorded = {m["name"]: m for m in _plain(old.get("methods") or [])}
+    methods = list(recorded.values())
+    for method in _plain(config["methods"]):
+        if method["name"] not in recorded:
+            methods.append(method)
+        elif recorded[method["name"]] != method:
+            raise ValueError(
+                f"{path.parent} holds method {method['name']!r} with other settings ({recorded[method['name']]!r}); "
+                "use another --out or another method name"
+            )
+    return {**config, "methods": methods, "plugins": {**(old.get("plugins") or {}), **config["plugins"]}}
 
 
-def _run_on_ray(jobs_args: list[tuple[str, Pair, int, bool]], address: str | None) -> None:
+def _run_on_ray(jobs_args: list[tuple[str, Pair, int, bool]], address: str | None) -> list[str | None]:
     try:
         import ray
     except ImportError as exc:
         raise ImportError("--backend ray needs Ray: pip install 'soc-envs[ray]'") from exc
     ray.init(address=address, ignore_reinit_error=True, include_dashboard=False, log_to_driver=True)
     remote = ray.remote(num_cpus=1)(_run_pair_job)
-    ray.get([remote.remote((out, pair, 0, False)) for out, pair, _, _ in jobs_args])
+    return ray.get([remote.remote((out, pair, 0, False)) for out, pair, _, _ in jobs_args])
