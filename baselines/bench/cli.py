@@ -7,6 +7,7 @@ soc-bench run EXPERIMENT [--budget smoke|quick|paper] [--seeds N] [--out DIR] [-
 soc-bench plot DIR
 soc-bench report DIR
 soc-bench table DIR [DIR ...] | soc-bench table --update README.md
+soc-bench compare RUN [RUN ...] --against REFERENCE [--out DIR]
 soc-bench speed [--json] [--quick] [--seconds S] [--only REGEX] [--in-process]
 """
 
@@ -161,6 +162,10 @@ def _main(argv: list[str] | None) -> int:
     for name in ("plot", "report"):
         sub = commands.add_parser(name, help=f"{name} a results folder")
         sub.add_argument("folder", type=Path)
+    comparing = commands.add_parser("compare", help="results folders beside a reference folder, with CIs")
+    comparing.add_argument("runs", type=Path, nargs="+", help="results folders to compare")
+    comparing.add_argument("--against", type=Path, required=True, help="the reference results folder")
+    comparing.add_argument("--out", type=Path, default=None, help="where compare.md goes (default: RUN/compare)")
     table = commands.add_parser("table", help="a Markdown table of every claim's verdict in results folders")
     table.add_argument("folders", type=Path, nargs="*", help="results folders")
     table.add_argument(
@@ -191,6 +196,15 @@ def _main(argv: list[str] | None) -> int:
         except RunsFailed as exc:  # some runs raised; the others finished and their results are written
             print(f"soc-bench: {exc}", file=sys.stderr)
             return 1
+    if args.command == "compare":
+        from baselines.bench.compare import compare_folders
+
+        try:
+            print(compare_folders(args.runs, args.against, args.out or args.runs[0] / "compare"))
+            return 0
+        except (ValueError, OSError) as exc:
+            print(f"soc-bench: error: {exc}", file=sys.stderr)
+            return 2
     if args.command == "table":
         try:
             if args.update is not None:

@@ -112,3 +112,20 @@ def plot_experiment(experiment: Experiment, rows: list[dict[str, Any]], out: Pat
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_curves(rows: list[dict[str, Any]], order: list[str], path: Path, title: str) -> Path:
+    """Score per epoch of every method in ``order``, mean with 95% CI bands, on one axis; write ``path``."""
+    plt = _pyplot()
+    score = curves(rows)
+    fig, ax = plt.subplots(1, 1, figsize=(7, 4.5))
+    for method in order:
+        if method in score:
+            _band(ax, score[method], method)
+    ax.set(xlabel="epoch", ylabel="score per episode", title=f"{title} (mean, 95% CI)")
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
