@@ -25,6 +25,7 @@ SMOKE = {
     "sb3_shared_pac_boy.py": (["--smoke"], "shared PPO on Pac-Boy"),
     "aggregator_comparison.py": (["--smoke"], "majority_vote"),
     "custom_decomposition.py": (["--smoke"], "Passed Parallel API test"),
+    "harness_q_catch.py": (["--budget", "smoke", "--out", "{tmp}"], "soc-bench report / compare read it"),
     "torchrl_catch.py": (["--smoke"], "TorchRL DQN, Catch 24x24"),
     # one PPO iteration; without ray[rllib] (the main test environment) see test_example_runs
     "rllib_ppo.py": (["--smoke"], "iter   1  env steps"),

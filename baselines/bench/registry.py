@@ -44,6 +44,9 @@ LEARNERS: dict[str, str] = {
 TORCH_LEARNERS = {"dqn_clipped", "dqn_scaled", "soc_dqn", "flat_dqn", "flat_dqn_seeds"}
 """Built-in learners that take a ``device`` argument."""
 
+HARNESS = "harness"
+"""The ``learner`` of a method run through :class:`baselines.bench.harness.Harness` (a loop of its own)."""
+
 ENTRY_POINT_GROUP = "soc_envs.learners"
 """The entry-point group under which installed packages register learners."""
 

@@ -36,7 +36,15 @@ from typing import Any
 from baselines.bench import results
 from baselines.bench.experiments import EXPERIMENTS, Budget, Experiment, Method
 from baselines.bench.machine import git_commit, machine, versions
-from baselines.bench.registry import LEARNERS, build_learner, check_kwargs, distribution_of, learner_class, takes_device
+from baselines.bench.registry import (
+    HARNESS,
+    LEARNERS,
+    build_learner,
+    check_kwargs,
+    distribution_of,
+    learner_class,
+    takes_device,
+)
 from baselines.common.checkpoint import CheckpointError
 from baselines.common.evaluation import EVAL_EPSILON
 from baselines.common.learner import Learner, run_epochs
@@ -178,7 +186,11 @@ def resolved_config(experiment: Experiment, budget: str, seeds: int, device: str
     ``plugins`` gives, for each method whose learner is not built in, its import path and
     the installed package (and version) that provides it.
     """
-    plugins = {m.name: distribution_of(m.learner) for m in experiment.methods if m.learner not in LEARNERS}
+    plugins = {
+        m.name: distribution_of(m.learner)
+        for m in experiment.methods
+        if m.learner not in LEARNERS and m.learner != HARNESS
+    }
     return {
         "experiment": experiment.name,
         "reproduces": experiment.reproduces,
@@ -302,7 +314,9 @@ def _merged_config(path: Path, config: dict[str, Any]) -> dict[str, Any]:
                 f"{path.parent} holds method {method['name']!r} with other settings ({recorded[method['name']]!r}); "
                 "use another --out or another method name"
             )
-    return {**config, "methods": methods, "plugins": {**(old.get("plugins") or {}), **config["plugins"]}}
+    seeds = sorted(set(old.get("seeds") or []) | set(config["seeds"]))
+    plugins = {**(old.get("plugins") or {}), **config["plugins"]}
+    return {**config, "methods": methods, "plugins": plugins, "seeds": seeds}
 
 
 def _run_on_ray(jobs_args: list[tuple[str, Pair, int, bool]], address: str | None) -> list[str | None]:
