@@ -8,6 +8,7 @@ soc-bench plot DIR
 soc-bench report DIR
 soc-bench table DIR [DIR ...] | soc-bench table --update README.md
 soc-bench compare RUN [RUN ...] --against REFERENCE [--out DIR]
+soc-bench export RUN --format marl-eval [--out FILE]
 soc-bench speed [--json] [--quick] [--seconds S] [--only REGEX] [--in-process]
 """
 
@@ -166,6 +167,10 @@ def _main(argv: list[str] | None) -> int:
     comparing.add_argument("runs", type=Path, nargs="+", help="results folders to compare")
     comparing.add_argument("--against", type=Path, required=True, help="the reference results folder")
     comparing.add_argument("--out", type=Path, default=None, help="where compare.md goes (default: RUN/compare)")
+    exporting = commands.add_parser("export", help="a results folder as marl-eval JSON (BenchMARL, Mava)")
+    exporting.add_argument("folder", type=Path)
+    exporting.add_argument("--format", choices=("marl-eval",), default="marl-eval")
+    exporting.add_argument("--out", type=Path, default=None, help="the JSON file (default: FOLDER/marl_eval.json)")
     table = commands.add_parser("table", help="a Markdown table of every claim's verdict in results folders")
     table.add_argument("folders", type=Path, nargs="*", help="results folders")
     table.add_argument(
@@ -201,6 +206,15 @@ def _main(argv: list[str] | None) -> int:
 
         try:
             print(compare_folders(args.runs, args.against, args.out or args.runs[0] / "compare"))
+            return 0
+        except (ValueError, OSError) as exc:
+            print(f"soc-bench: error: {exc}", file=sys.stderr)
+            return 2
+    if args.command == "export":
+        from baselines.bench.export import export
+
+        try:
+            print(export(args.folder, args.out or args.folder / "marl_eval.json", args.format))
             return 0
         except (ValueError, OSError) as exc:
             print(f"soc-bench: error: {exc}", file=sys.stderr)
