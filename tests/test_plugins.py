@@ -70,6 +70,30 @@ PLUGIN = textwrap.dedent(
             return learner
 
 
+    class SpecCatch(RandomCatch):
+        """Builds its envs from the experiment's EnvSpec; declares the envs it supports."""
+
+        name = "spec_catch"
+        supported_envs = ("soc/catch-v0",)
+
+        def __init__(self, seed=0, env=None):
+            assert env is not None and env.id == "soc/catch-v0"
+            super().__init__(seed, env.kwargs["size"])
+            self.spec = env
+            self.env = env.flat_env()
+            self.env.reset(seed=seed)
+
+        def save(self, path):
+            save_checkpoint(path, self.name, {"seed": self.seed, "spec": dict(self.spec.kwargs)})
+
+        @classmethod
+        def load(cls, path):
+            from baselines.bench.envs import EnvSpec
+
+            state = load_checkpoint(path, cls.name)
+            return cls(state["seed"], EnvSpec("soc/catch-v0", state["spec"]))
+
+
     class NotALearner:
         def train(self, steps):
             pass
@@ -209,6 +233,23 @@ def test_entry_points_are_listed_and_usable(plugin, tmp_path, capsys):
     assert run("catch24", "--budget", "smoke", "--out", str(out), "--only", "r", "--method", "r=random_catch") == 0
     config = json.loads((out / "config.json").read_text())
     assert config["plugins"]["r"]["import"] == "my_plugin:RandomCatch"
+
+
+def test_a_plugin_gets_the_experiments_env_and_may_refuse_other_envs(plugin, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert (
+        run("catch48", "--budget", "smoke", "--out", str(out), "--only", "s", "--method", "s=my_plugin:SpecCatch") == 0
+    )
+    assert json.loads((out / "config.json").read_text())["env"] == {"id": "soc/catch-v0", "kwargs": {"size": 48}}
+    assert (
+        main(["run", "pacboy", "--budget", "smoke", "--out", str(tmp_path / "pb"), "--method", "s=my_plugin:SpecCatch"])
+        == 2
+    )
+    assert "supports ('soc/catch-v0',), not this experiment's env 'soc/pac-boy-v0'" in capsys.readouterr().err
+    assert not (tmp_path / "pb").exists()
+    bad = ["--method", "s=my_plugin:SpecCatch", "--method-kwargs", 's={"env": {"id": "x"}}']
+    assert run("catch24", "--budget", "smoke", "--out", str(tmp_path / "e"), *bad) == 2
+    assert "'env' is given by the experiment" in capsys.readouterr().err
 
 
 def test_registry_checks_directly(plugin):

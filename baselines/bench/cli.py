@@ -44,6 +44,8 @@ def _list(args: argparse.Namespace) -> int:
     for experiment in EXPERIMENTS.values():
         print(f"{experiment.name}\n  reproduces: {experiment.reproduces}")
         print(f"  methods: {', '.join(m.name for m in experiment.methods)}")
+        if experiment.env is not None:
+            print(f"  env: {experiment.env.id} {experiment.env.kwargs or ''}")
         for name, budget in experiment.budgets.items():
             pairs = len(experiment.methods) * budget.seeds
             print(

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from baselines.bench.envs import EnvSpec
 from baselines.dqn.paper_table import OPTIMIZER_READINGS
 
 
@@ -80,6 +81,8 @@ class Experiment:
         sweep: the swept parameter's name for ``kind="sweep"``.
         claims: the paper's claims this experiment tests, one line each.
         notes: decisions where the paper is silent.
+        env: the env the experiment is about (:class:`~baselines.bench.envs.EnvSpec`), which
+            plugin learners receive (with a sweep method's parameters merged in).
     """
 
     name: str
@@ -90,6 +93,11 @@ class Experiment:
     sweep: str | None = None
     claims: tuple[str, ...] = ()
     notes: str = ""
+    env: EnvSpec | None = None
+
+    def env_for(self, method: Method) -> EnvSpec | None:
+        """The env ``method`` runs on: the experiment's, with the method's swept parameters."""
+        return None if self.env is None else self.env.with_kwargs(**method.params)
 
 
 def _catch_budgets(paper_epochs: int) -> dict[str, Budget]:
@@ -135,6 +143,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                     ),
                 ),
                 notes="(decided) paper budget 300 epochs at 24 and 48 (the paper gives 800 only for 84x84)",
+                env=EnvSpec("soc/catch-v0", {"size": size}),
             )
             for size in (24, 48, 84)
         ),
@@ -153,6 +162,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                 "SoC learns much faster than the flat agent under either reading",
             ),
             notes="(decided) readings in baselines/dqn/paper_table.py OPTIMIZER_READINGS; paper budget 300 epochs",
+            env=EnvSpec("soc/catch-v0", {"size": 24}),
         ),
         Experiment(
             name="catch_comm_reward",
@@ -169,6 +179,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                 "0.1 is the best communication reward",
             ),
             notes=f"(decided) sweep values {COMM_REWARDS}; paper budget 300 epochs",
+            env=EnvSpec("soc/catch-v0", {"size": 24}),
         ),
         Experiment(
             name="catch_asi",
@@ -179,6 +190,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             sweep="asi",
             claims=("too frequent decisions learn slowly; too rare ones lower the final score",),
             notes=f"(decided) sweep values {ASIS}",
+            env=EnvSpec("soc/catch-v0", {"size": 84}),
         ),
         Experiment(
             name="catch_comm_penalty",
@@ -192,6 +204,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             sweep="comm_penalty",
             claims=("near-optimal performance is kept with much less communication",),
             notes=f"(decided) sweep values {COMM_PENALTIES}; paper budget 300 epochs",
+            env=EnvSpec("soc/catch-v0", {"size": 24, "asi": 1}),
         ),
         Experiment(
             name="pacboy",
@@ -211,6 +224,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                 "DQN-clipped and DQN-scaled reach similar scores; DQN-scaled takes far more steps",
             ),
             notes="(decided) paper budget 100 epochs of 20k training steps",
+            env=EnvSpec("soc/pac-boy-v0"),
         ),
         Experiment(
             name="catch_asi_clock",
@@ -227,6 +241,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             },
             claims=("counting the high agent's schedules in env steps changes what it learns",),
             notes="(decided) 24x24 rather than the sweep's 84x84 to keep the decision cheap; quick = 60 epochs",
+            env=EnvSpec("soc/catch-v0", {"size": 24}),
         ),
         Experiment(
             name="pacboy_optimizer",
@@ -246,6 +261,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             kind="pac_boy",
             claims=("the optimizer reading changes what the agents learn",),
             notes="(decided) readings in baselines/dqn/paper_table.py OPTIMIZER_READINGS; quick = 100k training steps",
+            env=EnvSpec("soc/pac-boy-v0"),
         ),
         Experiment(
             name="pacboy_transfer",
@@ -258,6 +274,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             kind="pac_boy",
             claims=("pre-trained agents give a clear boost early on",),
             notes="(decided) 100k steps (quick and paper budgets) of random-behaviour pre-training",
+            env=EnvSpec("soc/pac-boy-v0"),
         ),
         Experiment(
             name="pacboy_transfer_readings",
@@ -275,6 +292,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             kind="pac_boy",
             claims=("freezing the pre-trained agents changes the final score",),
             notes="(decided) 100k steps of random-behaviour pre-training, as pacboy_transfer",
+            env=EnvSpec("soc/pac-boy-v0"),
         ),
     )
 }
@@ -310,6 +328,7 @@ SMALL_EXPERIMENTS = (
         "epsilon 0.1, 10 games per batch step, 100-step truncation; score = share of episodes that eat every fruit; "
         "with one fruit the per-fruit agent's state is the flat state, so per_fruit and flat are the same learner "
         "(identical rows, shown for reference; no claim is made about them)",
+        env=EnvSpec("soc/fruit-collection-v0", {"num_fruits": 1, "max_cycles": 100}),
     ),
     Experiment(
         name="fruit5",
@@ -337,6 +356,7 @@ SMALL_EXPERIMENTS = (
         ),
         notes="(decided) flat = linear Q on the one-hot (robot, fruit j) blocks of the fruits left (lr 0.2 = 1/n); "
         "per-fruit agents share one table; gamma 0.9 except soc_sum_gamma0.5; 100-step truncation",
+        env=EnvSpec("soc/fruit-collection-v0", {"num_fruits": 5, "max_cycles": 100}),
     ),
     Experiment(
         name="falling_fruit",
@@ -357,6 +377,7 @@ SMALL_EXPERIMENTS = (
         ),
         notes="(decided) the paper runs no falling-fruit experiment; W = H = 10, reach 2, lr 0.2, gamma 0.9, "
         "epsilon 0.1 per agent; coordinate descent: 25k-step phases, body then arm, 4 rounds, then frozen",
+        env=EnvSpec("soc/falling-fruit-v0"),
     ),
 )
 EXPERIMENTS.update({experiment.name: experiment for experiment in SMALL_EXPERIMENTS})

@@ -25,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from baselines.bench.envs import takes_env
 from baselines.common.learner import Learner
 
 LEARNERS: dict[str, str] = {
@@ -179,6 +180,8 @@ def check_kwargs(name: str, kwargs: dict[str, Any]) -> None:
     except (TypeError, ValueError):
         return
     parameters = signature.parameters
+    if name not in LEARNERS and "env" in kwargs and "env" in parameters:
+        raise TypeError(f"learner {name!r}: 'env' is given by the experiment (an EnvSpec), not by its kwargs")
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
         return
     extra = {"pretrain"} | ({"variant"} if name in ("dqn_clipped", "dqn_scaled") else set())
@@ -188,12 +191,20 @@ def check_kwargs(name: str, kwargs: dict[str, Any]) -> None:
 
 
 def build_learner(
-    name: str, kwargs: dict[str, Any], seed: int, device: str = "cpu", pretrain_steps: int = 0
+    name: str,
+    kwargs: dict[str, Any],
+    seed: int,
+    device: str = "cpu",
+    pretrain_steps: int = 0,
+    env: Any = None,
 ) -> Learner:
     """A fresh learner ``name`` with ``kwargs`` and ``seed``.
 
     A ``pretrain`` keyword ("ghosts", "fruits" or "both") pre-trains that group for
-    ``pretrain_steps`` steps with a random behaviour policy before training starts.
+    ``pretrain_steps`` steps with a random behaviour policy before training starts. A
+    plugin learner with an ``env`` keyword gets ``env``, the experiment's
+    :class:`~baselines.bench.envs.EnvSpec` (built-in learners take their env settings as
+    keyword arguments of their own).
 
     Raises:
         TypeError: a factory that returned something without the learner contract.
@@ -204,7 +215,10 @@ def build_learner(
         kwargs["variant"] = name
     if takes_device(name):
         kwargs["device"] = device
-    learner = check_learner(name)(seed=seed, **kwargs)
+    target = check_learner(name)
+    if env is not None and name not in LEARNERS and takes_env(target):
+        kwargs["env"] = env
+    learner = target(seed=seed, **kwargs)
     missing = [m for m in CONTRACT if not callable(getattr(learner, m, None))]
     if missing:
         raise TypeError(f"learner {name!r} built a {type(learner).__name__} without {', '.join(missing)}")

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.bench import results
+from baselines.bench.envs import check_supported
 from baselines.bench.experiments import EXPERIMENTS, Budget, Experiment, Method
 from baselines.bench.machine import git_commit, machine, versions
 from baselines.bench.registry import (
@@ -41,6 +42,7 @@ from baselines.bench.registry import (
     LEARNERS,
     build_learner,
     check_kwargs,
+    check_learner,
     distribution_of,
     learner_class,
     takes_device,
@@ -136,7 +138,8 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
     learner, done = _resume(folder, method.learner, len(rows))
     rows = rows[:done]
     if learner is None:
-        learner = build_learner(method.learner, method.kwargs, pair.seed, pair.device, budget.pretrain_steps)
+        env = experiment.env_for(method)
+        learner = build_learner(method.learner, method.kwargs, pair.seed, pair.device, budget.pretrain_steps, env)
     bar = _progress(f"{pair.experiment}/{pair.method}/seed {pair.seed}", budget, done, position, progress)
     for record in run_epochs(learner, budget.epochs - done, budget.train_steps, budget.eval_steps, first_epoch=done):
         row = {"experiment": pair.experiment, "method": pair.method, "seed": pair.seed, **record.as_row()}
@@ -200,6 +203,7 @@ def resolved_config(experiment: Experiment, budget: str, seeds: int, device: str
         "device": device,
         "backend": backend,
         "methods": [asdict(m) for m in experiment.methods],
+        "env": None if experiment.env is None else asdict(experiment.env),
         "plugins": plugins,
         "notes": experiment.notes,
         "claims": list(experiment.claims),
@@ -241,6 +245,8 @@ def run_experiment(
         raise ValueError(f"{name}: no method to run")
     for method in experiment.methods:
         check_kwargs(method.learner, method.kwargs)
+        if experiment.env is not None and method.learner not in LEARNERS:
+            check_supported(check_learner(method.learner), experiment.env, method.name)
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {BUDGETS}, got {budget!r}")
     if backend not in BACKENDS:
