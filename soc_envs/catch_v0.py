@@ -44,7 +44,11 @@ info tells an SMDP learner what it needs:
   Between decisions they hold the running, partial values.
 
 Every agent's step info carries ``flat_action`` (the flat action taken) and
-``flat_reward``; ``low_0``'s also ``message``, the message in its new observation.
+``flat_reward``; ``low_0``'s also ``message``, the message in its new observation. The reset
+infos carry the same keys with neutral values (``flat_action`` -1: no action yet,
+``flat_reward`` 0, ``interval_end`` False, ``interval_reward`` 0, ``interval_length`` 0, and
+the initial message), so wrappers that read the info spec off the reset, such as TorchRL's
+stock ``PettingZooWrapper``, see every key.
 
 Parameters
 ----------

@@ -111,7 +111,12 @@ class ReferenceCatchEnv(CatchEnv):
         self._ref = catch_soc.reset(self.config, self._uniforms)
         self._one = catch_soc.states_of(self._ref)[0]
         self.agents = list(self.possible_agents)
-        return self._observations(), {HIGH_AGENT: {"decision_step": True}, LOW_AGENT: {}}
+        # the reset infos carry the step keys with neutral values since the TorchRL stock-wrapper
+        # change (after 92032c7): the one deliberate difference from the code of that commit
+        high = {"flat_action": -1, "flat_reward": 0.0, "decision_step": True, "interval_end": False}
+        high.update(interval_reward=0.0, interval_length=0)
+        low = {"flat_action": -1, "flat_reward": 0.0, "message": self.config.initial_message}
+        return self._observations(), {HIGH_AGENT: high, LOW_AGENT: low}
 
     def _core_step(self, actions):
         low = np.asarray(actions[LOW_AGENT])[None, None]

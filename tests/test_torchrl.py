@@ -89,3 +89,16 @@ def test_docs_recipe_runs():
     doc = (EXAMPLE.parents[1] / "docs" / "integrations" / "torchrl.md").read_text()
     for block in re.findall(r"```python\n(.*?)```", doc, flags=re.S):
         exec(compile(block, "docs/integrations/torchrl.md", "exec"), {})
+
+
+def test_the_stock_wrapper_runs_catch_as_the_tutorials_use_it():
+    """Catch's reset infos carry every step key, so TorchRL's PettingZooWrapper needs nothing of ours."""
+    from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+
+    from soc_envs import catch_v0
+
+    env = PettingZooWrapper(env=catch_v0.parallel_env(), use_mask=False)
+    check_env_specs(env)
+    rollout = env.rollout(100)
+    assert rollout.batch_size[0] == 23  # one episode of Catch 24, then done
+    assert ("next", "high", "info", "interval_length") in rollout.keys(include_nested=True)

@@ -91,7 +91,7 @@ from baselines.dqn.networks import LowAgentNetwork, PaperQNetwork
 from soc_envs import catch_v0
 from soc_envs.core._validate import check_int
 from soc_envs.core.catch import SILENT, CatchConfig
-from soc_envs.envs.catch import catch_config
+from soc_envs.envs.catch import NO_ACTION, catch_config
 from soc_envs.envs.flat import CatchFlatEnv
 
 HIGH, LOW, FLAT = "high_0", "low_0", "flat"
@@ -362,7 +362,7 @@ class SoCDQNCatch(_CatchDQNLearner):
 
         def on_infos(infos: dict) -> None:
             watch["decision"] = infos[HIGH]["decision_step"]
-            if "message" in infos[LOW]:  # a step's info (a reset's is empty): the message the low agent sees next
+            if infos[LOW]["flat_action"] != NO_ACTION:  # a step's info, not a reset's: the message seen next
                 watch["speaking"] += infos[LOW]["message"] != SILENT
 
         def policy(obs: dict) -> dict[str, int]:

@@ -19,6 +19,8 @@ from soc_envs.envs import _state
 from soc_envs.envs.base import SoCParallelEnv
 
 HIGH_AGENT, LOW_AGENT = "high_0", "low_0"
+NO_ACTION = -1
+"""``flat_action`` of the reset infos: no action has been taken yet."""
 
 
 class _Unset:
@@ -192,7 +194,20 @@ class CatchEnv(SoCParallelEnv):
     def _core_reset(self) -> tuple[dict, dict]:
         self._one = catch_soc.reset_one(self.config, self._uniforms)
         self.agents = list(self.possible_agents)
-        infos = {HIGH_AGENT: {"decision_step": True}, LOW_AGENT: {}}
+        # the step infos' keys with neutral values (no action yet: flat_action -1), so that
+        # wrappers that read the info spec off the reset (TorchRL's PettingZooWrapper) see every key
+        message = self.config.initial_message
+        infos = {
+            HIGH_AGENT: {
+                "flat_action": NO_ACTION,
+                "flat_reward": 0.0,
+                "decision_step": True,
+                "interval_end": False,
+                "interval_reward": 0.0,
+                "interval_length": 0,
+            },
+            LOW_AGENT: {"flat_action": NO_ACTION, "flat_reward": 0.0, "message": message},
+        }
         return self._observations(), infos
 
     def _check_actions(self, actions: object) -> tuple[int, int | np.ndarray]:
