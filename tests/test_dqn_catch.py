@@ -510,8 +510,8 @@ def test_coordinate_descent_freezes_the_agent_whose_turn_it_is_not(tmp_path: Pat
 # -- the high agent's clock (high_clock) ---------------------------------------------------------------------
 def test_high_clock_env_steps_counts_the_high_agents_schedules_in_env_steps():
     # Catch 24's episodes are 23 steps: at asi 4, intervals of 4, 4, 4, 4, 4 and a last one of 3
-    by_decisions = SoCDQNCatch(size=24, asi=4, seed=0, config=QUICK)
-    by_env_steps = SoCDQNCatch(size=24, asi=4, seed=0, config=QUICK, high_clock="env_steps")
+    by_decisions = SoCDQNCatch(size=24, asi=4, seed=0, config=QUICK, high_clock="decisions")
+    by_env_steps = SoCDQNCatch(size=24, asi=4, seed=0, config=QUICK)
     assert (by_decisions.high_clock, by_env_steps.high_clock) == ("decisions", "env_steps")
     for learner in (by_decisions, by_env_steps):
         learner.train(46)  # two whole episodes
@@ -527,13 +527,43 @@ def test_high_clock_env_steps_counts_the_high_agents_schedules_in_env_steps():
     assert by_decisions.high.updates == 1 and by_env_steps.high.updates >= 36
 
 
-def test_high_clock_decisions_is_the_default_bit_for_bit():
+def test_high_clock_env_steps_is_the_default_bit_for_bit():
     default = SoCDQNCatch(size=24, asi=2, seed=5, config=QUICK)
-    explicit = SoCDQNCatch(size=24, asi=2, seed=5, config=QUICK, high_clock="decisions")
+    explicit = SoCDQNCatch(size=24, asi=2, seed=5, config=QUICK, high_clock="env_steps")
     for learner in (default, explicit):
         learner.train(150)
-    assert default.high.updates > 0 and default.high.steps == explicit.high.steps < 150
+    assert default.high.updates > 0 and default.high.steps == explicit.high.steps == 150
     _assert_same_state(default, explicit)
+
+
+def test_a_checkpoint_from_before_the_clock_option_loads_with_the_decisions_clock(tmp_path: Path):
+    import json as json_module
+
+    learner = SoCDQNCatch(size=24, asi=2, seed=1, config=QUICK, high_clock="decisions")
+    learner.train(60)
+    learner.save(tmp_path / "old.ckpt")
+    # rewrite it as the code before the option wrote it: no high_clock among the kwargs
+    with zipfile.ZipFile(tmp_path / "old.ckpt") as source, zipfile.ZipFile(tmp_path / "older.ckpt", "w") as target:
+        for item in source.infolist():
+            data = source.read(item.filename)
+            if item.filename == "checkpoint.json":
+                tree = json_module.loads(data)
+                state = tree["state"] if "state" in tree else tree
+                found = [state]
+                while found:  # drop every "high_clock" key wherever the kwargs sit in the tree
+                    node = found.pop()
+                    if isinstance(node, dict):
+                        node.pop("high_clock", None)
+                        found.extend(node.values())
+                    elif isinstance(node, list):
+                        found.extend(node)
+                data = json_module.dumps(tree).encode()
+            target.writestr(item, data)
+    resumed = SoCDQNCatch.load(tmp_path / "older.ckpt")
+    assert resumed.high_clock == "decisions"
+    resumed.train(40)
+    learner.train(40)
+    _assert_same_state(resumed, learner)
 
 
 def test_a_bad_high_clock_raises_before_anything_is_built():

@@ -152,9 +152,14 @@ EXPERIMENTS: dict[str, Experiment] = {
             reproduces="Catch 24, SoC and flat DQN under the two readings of the table's 'momentum 0.95' "
             "(heavy-ball momentum vs RMSprop decay); decides the optimizer (docs/protocol.md)",
             methods=tuple(
-                Method(f"{agent}_{reading}", learner, {"size": 24, "config": dict(fields)})
+                Method(f"{agent}_{reading}", learner, {"size": 24, "config": dict(fields), **clock})
                 for reading, fields in OPTIMIZER_READINGS.items()
-                for agent, learner in (("soc", "soc_dqn"), ("flat", "flat_dqn"))
+                for agent, learner, clock in (
+                    # measured before the clock decision (docs/protocol.md section 5): kept, so
+                    # that the missing seeds run as the committed ones did
+                    ("soc", "soc_dqn", {"high_clock": "decisions"}),
+                    ("flat", "flat_dqn", {}),
+                )
             ),
             budgets=_catch_budgets(300),
             claims=(

@@ -17,8 +17,9 @@ which observations, rewards and discounts they hand it.
     ``comm_reward``) and discount ``low_gamma`` (0.65).
 
   Each agent has its own replay buffer, target network, optimizer, exploration stream and
-  epsilon schedule, counted in its own transitions (the high agent's clock is its decisions).
-  With ``high_clock="env_steps"`` the high agent's clock counts env steps instead: each
+  epsilon schedule. The low agent's clock is its transitions (env steps). With
+  ``high_clock="env_steps"`` (the default; ``"decisions"``, one tick per decision, is the
+  other reading, ``docs/protocol.md`` section 5) the high agent's clock counts env steps too: each
   interval's transition advances it by the interval's length (``interval_length``, shorter
   than ``asi`` when the episode ends inside it; ``DQNAgent.observe(..., ticks=...)``), so its
   learning starts, learning frequency, target sync and epsilon schedule are in env steps,
@@ -196,6 +197,8 @@ class _CatchDQNLearner(Learner):
             kwargs = dict(state["kwargs"])
             for key in cls._CONFIGS:
                 kwargs[key] = None if kwargs[key] is None else DQNConfig(**kwargs[key])
+            if cls is SoCDQNCatch:  # written before high_clock existed: the clock of that code
+                kwargs.setdefault("high_clock", "decisions")
             if device is not None:
                 kwargs["device"] = device
             learner = cls(**kwargs)
@@ -233,11 +236,13 @@ class SoCDQNCatch(_CatchDQNLearner):
         phase_steps, rounds: of coordinate descent (see
             :func:`baselines.common.training_schedule.make_schedule`).
         high_clock: what the high agent's clock (its ``learning_starts``, ``train_freq``,
-            ``target_update`` and epsilon schedule) counts: ``"decisions"`` (the default, one
-            tick per decision interval) or ``"env_steps"`` (each interval's transition counts
-            its length in env steps, ``info["interval_length"]``, which is shorter than
-            ``asi`` when the episode ends inside it; see :meth:`DQNAgent.observe`). Either
-            way the high agent stores one transition per interval.
+            ``target_update`` and epsilon schedule) counts: ``"env_steps"`` (the default since
+            the protocol decision, ``docs/protocol.md`` section 5: each interval's transition
+            counts its length in env steps, ``info["interval_length"]``, shorter than ``asi``
+            when the episode ends inside it; see :meth:`DQNAgent.observe`) or
+            ``"decisions"`` (one tick per decision interval, the reading of sessions 1-5).
+            Either way the high agent stores one transition per interval. Checkpoints written
+            before the option existed load as ``"decisions"``.
         **catch: the Catch parameters, fields of :class:`~soc_envs.core.catch.CatchConfig`
             (``size``, ``asi``, ``comm_reward``, ``comm_penalty``, ...; not given: its
             defaults, the paper's). ``high_gamma`` and ``low_gamma`` are the agents'
@@ -258,7 +263,7 @@ class SoCDQNCatch(_CatchDQNLearner):
         phase_steps: int = 10_000,
         rounds: int | None = None,
         eval_epsilon: float = EVAL_EPSILON,
-        high_clock: str = "decisions",
+        high_clock: str = "env_steps",
         **catch: Any,
     ) -> None:
         if not isinstance(high_clock, str) or high_clock not in HIGH_CLOCKS:
