@@ -37,6 +37,7 @@ import numpy as np
 from baselines.bench import statistics as st
 from baselines.bench.experiments import Experiment
 from baselines.bench.statistics import Interval
+from baselines.dqn.paper_table import OPTIMIZER_READINGS
 
 SUPPORTED, NOT_SUPPORTED, CONTRADICTED, NOT_TESTED = "supported", "not supported", "contradicted", "not tested"
 OUTCOMES = (SUPPORTED, NOT_SUPPORTED, CONTRADICTED, NOT_TESTED)
@@ -328,15 +329,19 @@ def _flat_random_soc_converged(claim: str, ctx: Context, soc: MethodSummary, fla
     return Verdict(claim, NOT_SUPPORTED, rule, evidence)
 
 
+def _reading_pairs(agents: tuple[str, ...]) -> dict[str, tuple[str, str]]:
+    """``"<agent> <second> vs <first>"`` -> the two methods, for the readings of :data:`OPTIMIZER_READINGS`."""
+    first, second = OPTIMIZER_READINGS
+    return {f"{agent} {second} vs {first}": (f"{agent}_{second}", f"{agent}_{first}") for agent in agents}
+
+
 def _optimizer(ctx: Context) -> list[Verdict]:
     claims = ctx.experiment.claims
     m = _by_name(ctx.summaries)
-    readings = sorted({name.split("_", 1)[1] for name in m})
-    if len(readings) != 2 or any(f"{a}_{r}" not in m for a in ("soc", "flat") for r in readings):
+    readings = tuple(OPTIMIZER_READINGS)
+    if any(f"{a}_{r}" not in m for a in ("soc", "flat") for r in readings):
         return _missing(claims, "an (agent, reading) pair is missing")
-    first, second = readings
-    pairs = {f"{agent} {second} vs {first}": (f"{agent}_{second}", f"{agent}_{first}") for agent in ("soc", "flat")}
-    out = [_differs(claims[0], ctx, pairs, "auc")]
+    out = [_differs(claims[0], ctx, _reading_pairs(("soc", "flat")), "auc")]
     if len(claims) > 1:
         per_reading = [_soc_faster(claims[1], m[f"soc_{r}"], m[f"flat_{r}"], f"{r}: ") for r in readings]
         outcomes = {v.outcome for v in per_reading}
@@ -387,13 +392,7 @@ def _transfer_readings(ctx: Context) -> list[Verdict]:
 
 def _pac_boy_optimizer(ctx: Context) -> list[Verdict]:
     (claim,) = ctx.experiment.claims
-    readings = tuple(dict.fromkeys(m.name.split("_", 2)[2] for m in ctx.experiment.methods))
-    first, second = readings
-    pairs = {
-        f"{variant} {second} vs {first}": (f"{variant}_{second}", f"{variant}_{first}")
-        for variant in ("dqn_clipped", "dqn_scaled")
-    }
-    return [_differs(claim, ctx, pairs, "auc")]
+    return [_differs(claim, ctx, _reading_pairs(("dqn_clipped", "dqn_scaled")), "auc")]
 
 
 def _sweep_values(s: list[MethodSummary], key: str) -> list[tuple[float, MethodSummary]]:

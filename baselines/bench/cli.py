@@ -111,6 +111,23 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _folders_output(args: argparse.Namespace, parser: argparse.ArgumentParser) -> object:
+    """What ``compare``, ``export`` or ``table`` prints (each reads results folders)."""
+    if args.command == "compare":
+        from baselines.bench.compare import compare_folders
+
+        return compare_folders(args.runs, args.against, args.out or args.runs[0] / "compare")
+    if args.command == "export":
+        from baselines.bench.export import export
+
+        return export(args.folder, args.out or args.folder / "marl_eval.json", args.format)
+    if args.update is not None:
+        return update_table(args.update)
+    if not args.folders:
+        parser.error("table needs results folders or --update FILE")
+    return results_table(args.folders)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``soc-bench`` console script; returns the exit status.
 
@@ -203,32 +220,9 @@ def _main(argv: list[str] | None) -> int:
         except RunsFailed as exc:  # some runs raised; the others finished and their results are written
             print(f"soc-bench: {exc}", file=sys.stderr)
             return 1
-    if args.command == "compare":
-        from baselines.bench.compare import compare_folders
-
+    if args.command in ("compare", "export", "table"):
         try:
-            print(compare_folders(args.runs, args.against, args.out or args.runs[0] / "compare"))
-            return 0
-        except (ValueError, OSError) as exc:
-            print(f"soc-bench: error: {exc}", file=sys.stderr)
-            return 2
-    if args.command == "export":
-        from baselines.bench.export import export
-
-        try:
-            print(export(args.folder, args.out or args.folder / "marl_eval.json", args.format))
-            return 0
-        except (ValueError, OSError) as exc:
-            print(f"soc-bench: error: {exc}", file=sys.stderr)
-            return 2
-    if args.command == "table":
-        try:
-            if args.update is not None:
-                print(update_table(args.update))
-                return 0
-            if not args.folders:
-                parser.error("table needs results folders or --update FILE")
-            print(results_table(args.folders))
+            print(_folders_output(args, parser))
             return 0
         except (ValueError, OSError) as exc:
             print(f"soc-bench: error: {exc}", file=sys.stderr)

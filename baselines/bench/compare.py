@@ -161,10 +161,8 @@ def compare_folders(runs: list[Path], against: Path, out: Path) -> Path:
 
 
 def _figure(experiment: Experiment, rows: list[dict[str, Any]], order: list[str], out: Path) -> Path | None:
-    try:
-        from baselines.bench.plots import plot_curves
-    except ImportError:
-        return None
+    from baselines.bench.plots import plot_curves
+
     try:
         return plot_curves(rows, order, out / "compare.png", f"{experiment.name}: compared with the reference")
     except ImportError:  # matplotlib is optional

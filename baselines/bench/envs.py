@@ -88,11 +88,3 @@ def check_supported(learner: Any, env: EnvSpec, method: str) -> None:
         raise ValueError(
             f"method {method!r}: its learner supports {tuple(supported)}, not this experiment's env {env.id!r}"
         )
-
-
-def takes_env(learner: Any) -> bool:
-    """Whether a learner class or factory has an ``env`` keyword (then it gets the experiment's :class:`EnvSpec`)."""
-    try:
-        return "env" in inspect.signature(learner).parameters
-    except (TypeError, ValueError):
-        return False

@@ -36,8 +36,13 @@ from baselines.bench import statistics as st
 from baselines.bench.report import read_folder
 
 ENVIRONMENT = "soc_envs"
-METRICS = {"score": "episode_return", "steps_per_episode": "steps_per_episode", "upper_bound": "upper_bound"}
-"""results.csv column -> marl-eval metric name (``comm_prob`` keeps its name)."""
+METRICS = {
+    "score": "episode_return",
+    "steps_per_episode": "steps_per_episode",
+    "upper_bound": "upper_bound",
+    "comm_prob": "comm_prob",
+}
+"""results.csv column -> marl-eval metric name."""
 
 
 def _value(value: Any) -> float | None:
@@ -53,8 +58,7 @@ def marl_eval_tree(folder: Path) -> dict[str, Any]:
     if not rows:
         raise ValueError(f"{folder}: no results to export")
     # marl-eval needs the same metrics for every algorithm: a column some methods lack is left out
-    present = {c for c in METRICS.keys() | {"comm_prob"} if all(r.get(c) is not None for r in rows)}
-    columns = {c: m for c, m in {**METRICS, "comm_prob": "comm_prob"}.items() if c in present}
+    columns = {c: m for c, m in METRICS.items() if all(r.get(c) is not None for r in rows)}
     task: dict[str, Any] = {}
     for row in sorted(rows, key=lambda r: (r["method"], r["seed"], r["epoch"])):
         algorithm = row["method"].replace(",", "+")  # marl-eval refuses commas in algorithm names

@@ -43,7 +43,7 @@ from baselines.bench.experiments import METHOD_NAME, Method, with_methods
 from baselines.bench.registry import HARNESS
 from baselines.bench.runner import BUDGETS, _merged_config, get_experiment, resolved_config
 from baselines.common.evaluation import evaluate_flat, evaluate_parallel
-from baselines.common.learner import EvalResult
+from baselines.common.learner import EpochRecord, EvalResult
 from baselines.common.seeding import default_eval_seed_base, evaluation_seed
 
 
@@ -156,19 +156,9 @@ class Harness:
         else:
             result = evaluate_flat(self.eval_env, policy, steps, seed)
         epoch.evaluated = True
-        row = {
-            "experiment": self.experiment.name,
-            "method": self.method.name,
-            "seed": self.seed,
-            "epoch": epoch.index,
-            "env_steps": (epoch.index + 1) * epoch.train_steps if env_steps is None else int(env_steps),
-            "wall_s": time.perf_counter() - epoch.started,
-            "score": result.score,
-            "steps_per_episode": result.steps_per_episode,
-            "episodes": result.episodes,
-            "upper_bound": result.upper_bound,
-            **result.extra,
-        }
+        steps_done = (epoch.index + 1) * epoch.train_steps if env_steps is None else int(env_steps)
+        record = EpochRecord.of(epoch.index, steps_done, time.perf_counter() - epoch.started, result)
+        row = {"experiment": self.experiment.name, "method": self.method.name, "seed": self.seed, **record.as_row()}
         self.rows.append(row)
         results.write_csv_atomic(self.folder / results.RUN_FILE, self.rows)
         results.merge_results(self.out)

@@ -25,7 +25,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from baselines.bench.envs import takes_env
 from baselines.common.learner import Learner
 
 LEARNERS: dict[str, str] = {
@@ -163,8 +162,13 @@ def takes_device(name: str) -> bool:
         return True
     if name in LEARNERS:
         return False
+    return accepts_keyword(learner_class(name), "device")
+
+
+def accepts_keyword(target: Any, keyword: str) -> bool:
+    """Whether a learner class or factory has a parameter named ``keyword``."""
     try:
-        return "device" in inspect.signature(learner_class(name)).parameters
+        return keyword in inspect.signature(target).parameters
     except (TypeError, ValueError):
         return False
 
@@ -216,7 +220,7 @@ def build_learner(
     if takes_device(name):
         kwargs["device"] = device
     target = check_learner(name)
-    if env is not None and name not in LEARNERS and takes_env(target):
+    if env is not None and name not in LEARNERS and accepts_keyword(target, "env"):
         kwargs["env"] = env
     learner = target(seed=seed, **kwargs)
     missing = [m for m in CONTRACT if not callable(getattr(learner, m, None))]

@@ -152,17 +152,21 @@ def interval(values: np.ndarray, statistic: str = "mean") -> Interval:
     """The mean (``statistic="mean"``) or the :func:`iqm` (``"iqm"``) of per-seed ``values`` with its CI."""
     if statistic not in ("mean", "iqm"):
         raise ValueError(f"statistic must be 'mean' or 'iqm', got {statistic!r}")
-    function = _mean if statistic == "mean" else iqm
-    values = _finite(values)
-    n = len(values)
+    return _estimate((values,), _mean if statistic == "mean" else iqm)
+
+
+def _estimate(samples: tuple[np.ndarray, ...], function: Callable[..., np.ndarray]) -> Interval:
+    """``function`` of the finite values of ``samples`` (each resampled on its own) with its CI."""
+    samples = tuple(_finite(x) for x in samples)
+    n = min(len(x) for x in samples)
     if n == 0:
         return Interval(math.nan, math.nan, math.nan, 0)
-    value = float(function(values))
+    value = float(function(*samples))
     if n < MIN_SEEDS:
         return Interval(value, math.nan, math.nan, n)
-    if np.all(values == values[0]):  # every resample is the same: the interval is the point
+    if all(np.all(x == x[0]) for x in samples):  # every resample is the same: the interval is the point
         return Interval(value, value, value, n)
-    low, high = _bootstrap((values,), function)
+    low, high = _bootstrap(samples, function)
     return Interval(value, low, high, n)
 
 
@@ -177,32 +181,18 @@ def _mean_difference(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray
     return np.mean(x, axis=axis) - np.mean(y, axis=axis)
 
 
-def _two_sample(x: np.ndarray, y: np.ndarray, function: Callable[..., np.ndarray]) -> Interval:
-    x, y = _finite(x), _finite(y)
-    n = min(len(x), len(y))
-    if n == 0:
-        return Interval(math.nan, math.nan, math.nan, 0)
-    value = float(function(x, y))
-    if n < MIN_SEEDS:
-        return Interval(value, math.nan, math.nan, n)
-    if np.all(x == x[0]) and np.all(y == y[0]):
-        return Interval(value, value, value, n)
-    low, high = _bootstrap((x, y), function)
-    return Interval(value, low, high, n)
-
-
 def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> Interval:
     """``P(X > Y) + P(X = Y) / 2`` over per-seed values ``x`` (one method) and ``y`` (another), with its CI.
 
     0.5 means no difference; an interval wholly above 0.5 says X's method is better on this
     measure at the 95% level, wholly below that it is worse.
     """
-    return _two_sample(x, y, _improvement)
+    return _estimate((x, y), _improvement)
 
 
 def difference(x: np.ndarray, y: np.ndarray) -> Interval:
     """``mean(x) - mean(y)`` of two methods' per-seed values, with its two-sample bootstrap CI."""
-    return _two_sample(x, y, _mean_difference)
+    return _estimate((x, y), _mean_difference)
 
 
 def curve_band(table: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

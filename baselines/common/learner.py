@@ -64,6 +64,20 @@ class EpochRecord:
     upper_bound: float | None
     extra: dict[str, float]
 
+    @classmethod
+    def of(cls, epoch: int, env_steps: int, wall_s: float, result: EvalResult) -> EpochRecord:
+        """The record of epoch ``epoch`` whose evaluation gave ``result``."""
+        return cls(
+            epoch=epoch,
+            env_steps=env_steps,
+            wall_s=wall_s,
+            score=result.score,
+            steps_per_episode=result.steps_per_episode,
+            episodes=result.episodes,
+            upper_bound=result.upper_bound,
+            extra=dict(result.extra),
+        )
+
     def as_row(self) -> dict[str, Any]:
         """A flat dict (extra keys merged in), ready for a CSV writer."""
         row = asdict(self)
@@ -119,16 +133,7 @@ def run_epochs(
         start = time.perf_counter()
         learner.train(train_steps)
         result = learner.evaluate(eval_steps)
-        record = EpochRecord(
-            epoch=epoch,
-            env_steps=learner.env_steps,
-            wall_s=time.perf_counter() - start,
-            score=result.score,
-            steps_per_episode=result.steps_per_episode,
-            episodes=result.episodes,
-            upper_bound=result.upper_bound,
-            extra=dict(result.extra),
-        )
+        record = EpochRecord.of(epoch, learner.env_steps, time.perf_counter() - start, result)
         if on_epoch is not None:
             on_epoch(record)
         yield record
