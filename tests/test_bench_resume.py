@@ -82,3 +82,87 @@ def test_paper_budget_refuses_a_dirty_checkout(tmp_path: Path, monkeypatch: pyte
     runner.run_experiment("fruit1", tmp_path / "smoke", budget="smoke", seeds=1, progress=False)
     config = json.loads((tmp_path / "smoke" / "config.json").read_text())
     assert config["git_commit"] == "abc123+dirty" and config["allow_dirty"] is False
+
+
+def test_each_process_that_runs_a_run_adds_a_segment_to_its_record(finished, monkeypatch):
+    """run.json says where every epoch ran: a run resumed at another commit lists both."""
+    from baselines.bench import report, runner
+
+    out, folder, _ = finished
+    first = runner.read_run_config(folder)["segments"]
+    assert [s["first_epoch"] for s in first] == [0] and "finished" in first[0]
+    assert first[0]["machine"]["cores"] >= 1 and "numpy" in first[0]["versions"]
+    # a resume from epoch 1, at another commit
+    (folder / "checkpoint_2.ckpt").unlink()
+    monkeypatch.setattr(runner, "git_commit", lambda: "feedbee" + "0" * 33)
+    run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke"), progress=False)
+    segments = runner.read_run_config(folder)["segments"]
+    assert [s["first_epoch"] for s in segments] == [0, 1]
+    assert segments[0]["git_commit"] == first[0]["git_commit"] and segments[1]["git_commit"].startswith("feedbee")
+    assert report.run_commits(out) == f"{str(first[0]['git_commit'])[:7]} then feedbee (1 run)"
+
+
+def test_a_corrupted_run_record_meets_a_clear_message(finished):
+    from baselines.bench import runner
+
+    out, folder, _ = finished
+    (folder / results.RUN_CONFIG_FILE).write_text("{not json")
+    with pytest.raises(ValueError, match=r"run\.json is unreadable .*delete it"):
+        run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke"), progress=False)
+    (folder / results.RUN_CONFIG_FILE).write_text("[]")
+    with pytest.raises(ValueError, match="not a run record"):
+        runner.read_run_config(folder)
+
+
+def test_runs_from_before_run_records_are_counted_as_unrecorded(finished):
+    from baselines.bench import report
+
+    out, folder, _ = finished
+    (folder / results.DONE_FILE).write_text("2026-01-01T00:00:00\n")
+    (folder / results.RUN_CONFIG_FILE).unlink()
+    assert report.run_commits(out) == "1 run from before per-run records (see config.json)"
+
+
+WORKER_SCRIPT = """
+import concurrent.futures, multiprocessing, os, sys, time
+from pathlib import Path
+from baselines.bench.runner import _exit_with_parent
+
+def busy(path):
+    Path(path).write_text(str(os.getpid()))
+    time.sleep(120)  # a long run: the worker reads nothing from its parent meanwhile
+
+if __name__ == "__main__":
+    context = multiprocessing.get_context("spawn")
+    pool = concurrent.futures.ProcessPoolExecutor(
+        max_workers=1, mp_context=context, initializer=_exit_with_parent, initargs=(os.getpid(), 0.05)
+    )
+    pool.submit(busy, sys.argv[1])
+    while not Path(sys.argv[1]).exists():
+        time.sleep(0.05)
+    os._exit(0)  # the parent dies without shutting the pool down, as a killed soc-bench does
+"""
+
+
+def test_pool_workers_exit_when_their_parent_dies(tmp_path: Path) -> None:
+    """A killed soc-bench leaves no worker running on unseen (it would race a resumed run)."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(WORKER_SCRIPT)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    pid_file = tmp_path / "worker.pid"
+    subprocess.run([sys.executable, str(script), str(pid_file)], check=True, timeout=120, env=env)
+    worker = int(pid_file.read_text())
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    os.kill(worker, 9)
+    raise AssertionError(f"pool worker {worker} outlived its parent by 20 s")

@@ -41,7 +41,14 @@ from pettingzoo import ParallelEnv
 from baselines.bench import results
 from baselines.bench.experiments import METHOD_NAME, Method, with_methods
 from baselines.bench.registry import HARNESS
-from baselines.bench.runner import BUDGETS, _merged_config, get_experiment, resolved_config
+from baselines.bench.runner import (
+    BUDGETS,
+    close_segment,
+    get_experiment,
+    open_segment,
+    resolved_config,
+    write_folder_config,
+)
 from baselines.common.evaluation import evaluate_flat, evaluate_parallel
 from baselines.common.learner import EpochRecord, EvalResult
 from baselines.common.seeding import default_eval_seed_base, evaluation_seed
@@ -118,13 +125,11 @@ class Harness:
         self.out = Path(out)
         config = resolved_config(self.experiment, budget, seed + 1, "cpu", "harness")
         config["seeds"] = [seed]
-        path = self.out / "config.json"
-        if path.exists():
-            config = _merged_config(path, config)
-        results.write_json_atomic(path, config)
+        write_folder_config(self.out, config)
         self.folder = results.run_dir(self.out, method, seed)
         self.folder.mkdir(parents=True, exist_ok=True)
         self.rows = results.read_csv(self.folder / results.RUN_FILE)
+        self._segments = [] if self.finished else open_segment(self.folder, len(self.rows))
         self._eval_base = default_eval_seed_base(seed)
 
     @property
@@ -172,5 +177,6 @@ class Harness:
         """
         if self.epochs_done < self.budget.epochs:
             raise ValueError(f"{self.epochs_done} of {self.budget.epochs} epochs are evaluated; run the rest first")
-        results.write_atomic(self.folder / results.DONE_FILE, time.strftime("%Y-%m-%dT%H:%M:%S\n"))
+        if not self.finished:
+            close_segment(self.folder, self._segments)
         return results.merge_results(self.out)

@@ -10,6 +10,7 @@ from typing import Any
 from baselines.bench import statistics as st
 from baselines.bench.analysis import MethodSummary, check_claims, experiment_summaries
 from baselines.bench.experiments import Experiment
+from baselines.bench.results import DONE_FILE
 from baselines.bench.statistics import Interval
 
 
@@ -24,6 +25,37 @@ def _provenance(config: dict[str, Any]) -> str:
     if str(commit).endswith("+dirty"):
         return "uncommitted changes" + (", run with --allow-dirty" if config.get("allow_dirty") else "")
     return "clean commit"
+
+
+def run_commits(folder: Path) -> str:
+    """Which commits made the folder's runs, from each run's ``run.json`` (one segment per process).
+
+    For example ``"5a7dec8 (4 runs); 2be2149 then 5a7dec8 (1 run)"`` (a run resumed at
+    another commit). Runs made
+    before ``run.json`` existed are counted as unrecorded: their commit is the one of the
+    ``config.json`` written when they ran, which a later run may have replaced.
+
+    Raises:
+        ValueError: a ``run.json`` is unreadable.
+    """
+    from baselines.bench.runner import read_run_config
+
+    made: dict[str, int] = {}
+    unrecorded = 0
+    for run in sorted((folder / "runs").glob("*/seed_*")):
+        if not (run / DONE_FILE).exists():
+            continue
+        record = read_run_config(run)
+        if record is None or not record["segments"]:
+            unrecorded += 1
+            continue
+        commits = dict.fromkeys(str(seg.get("git_commit"))[:7] for seg in record["segments"])
+        key = " then ".join(commits)
+        made[key] = made.get(key, 0) + 1
+    parts = [f"{key} ({n} run{'s' if n != 1 else ''})" for key, n in made.items()]
+    if unrecorded:
+        parts.append(f"{unrecorded} run{'s' if unrecorded != 1 else ''} from before per-run records (see config.json)")
+    return "; ".join(parts) or "no finished run"
 
 
 def _interval(value: Interval | None, digits: int = 2) -> str:
@@ -110,7 +142,8 @@ def write_report(experiment: Experiment, rows: list[dict[str, Any]], folder: Pat
         "",
         f"- machine: {json.dumps(config.get('machine', {}))}",
         f"- versions: {json.dumps(config.get('versions', {}))}",
-        f"- git commit: {config.get('git_commit')} ({_provenance(config)})",
+        f"- git commit: {config.get('git_commit')} ({_provenance(config)}), the latest run command's",
+        f"- runs made at: {run_commits(folder)}",
         "",
         "## Scores",
         "",
@@ -150,6 +183,19 @@ def read_folder(folder: Path) -> tuple[Experiment, dict[str, Any], list[dict[str
     return experiment, config, read_csv(folder / "results.csv")
 
 
+def _seeds_present(config: dict[str, Any], rows: list[dict[str, Any]]) -> str:
+    """"5 seeds", or "3-4 of 5 seeds" while some methods' seeds are still to run (a campaign part-way)."""
+    planned = len(config.get("seeds", []))
+    per_method: dict[str, set[Any]] = {}
+    for row in rows:
+        per_method.setdefault(str(row["method"]), set()).add(row["seed"])
+    counts = sorted({len(seeds) for seeds in per_method.values()}) or [0]
+    if counts == [planned]:
+        return f"{planned} seeds"
+    have = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+    return f"{have} of {planned} seeds"
+
+
 def results_table(folders: list[Path], link_root: Path | None = None) -> str:
     """A Markdown table with one row per claim of each results folder: budget, verdict, evidence.
 
@@ -164,11 +210,10 @@ def results_table(folders: list[Path], link_root: Path | None = None) -> str:
     for folder in folders:
         experiment, config, rows = read_folder(folder)
         budget = config.get("budget", {})
-        seeds = len(config.get("seeds", []))
         link = folder / "report.md"
         if link_root is not None:
             link = link.relative_to(link_root) if link.is_relative_to(link_root) else link
-        where = f"{config.get('budget_name', '?')}: {budget.get('epochs')} epochs, {seeds} seeds"
+        where = f"{config.get('budget_name', '?')}: {budget.get('epochs')} epochs, {_seeds_present(config, rows)}"
         for verdict in check_claims(experiment, rows):
             evidence = verdict.evidence.replace("|", "/")
             lines.append(

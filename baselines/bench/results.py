@@ -37,6 +37,8 @@ RUN_FILE = "rows.csv"
 DONE_FILE = "done"
 ERROR_FILE = "error.txt"
 """A run that raised leaves its traceback here (removed when it is retried)."""
+RUN_CONFIG_FILE = "run.json"
+"""A run's own provenance: one segment per process that ran it (commit, machine, versions, epochs)."""
 LOCK_FILE = ".lock"
 """The lock file of a results folder, ``folder/.lock``."""
 

@@ -6,6 +6,7 @@ Layout of an output folder::
     DIR/results.csv                   every row of every run (merged after each epoch)
     DIR/runs/<method>/seed_<k>/rows.csv           that run's rows
     DIR/runs/<method>/seed_<k>/checkpoint_<n>.ckpt the learner after n epochs (the last two n)
+    DIR/runs/<method>/seed_<k>/run.json            where it ran: one segment per process (commit, machine, epochs)
     DIR/runs/<method>/seed_<k>/done                the run finished
     DIR/runs/<method>/seed_<k>/error.txt           the traceback of a run that raised (removed on retry)
 
@@ -19,6 +20,12 @@ resumes from ``checkpoint_<n-1>``, dropping its last row; with neither, it resta
 epoch 0. Checkpoints load without running code from the file
 (:mod:`baselines.common.checkpoint`), so resuming a folder someone shared is safe. Runs
 with a ``done`` marker are skipped.
+
+A run resumed on another machine or at another commit is still one run, so its own
+``run.json`` lists a segment per process that ran it: the commit, machine, versions, and
+the epochs it ran. ``config.json`` holds the latest invocation's; the report lists every
+run's commits. Parallel workers exit when the ``soc-bench`` process that started them dies
+(killed, say), instead of running on unseen and racing a resumed run.
 """
 
 from __future__ import annotations
@@ -26,7 +33,9 @@ from __future__ import annotations
 import concurrent.futures
 import json
 import multiprocessing
+import os
 import sys
+import threading
 import time
 import traceback
 from dataclasses import asdict, dataclass
@@ -137,6 +146,7 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
         torch.set_num_threads(1)  # faster than 2 for these small nets on a 2-core machine
     learner, done = _resume(folder, method.learner, len(rows))
     rows = rows[:done]
+    segments = open_segment(folder, done)
     if learner is None:
         env = experiment.env_for(method)
         learner = build_learner(method.learner, method.kwargs, pair.seed, pair.device, budget.pretrain_steps, env)
@@ -154,8 +164,64 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
             bar.set_postfix(score=f"{record.score:.3f}")
     if bar is not None:
         bar.close()
-    results.write_atomic(folder / results.DONE_FILE, time.strftime("%Y-%m-%dT%H:%M:%S\n"))
+    close_segment(folder, segments)
     return rows
+
+
+def read_run_config(folder: Path) -> dict[str, Any] | None:
+    """A run folder's ``run.json`` (None: none, from before it existed); ValueError if unreadable."""
+    path = folder / results.RUN_CONFIG_FILE
+    if not path.exists():
+        return None
+    try:
+        config = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise ValueError(
+            f"{path} is unreadable ({type(error).__name__}: {error}); delete it to start its record anew"
+        ) from None
+    if not isinstance(config, dict) or not isinstance(config.get("segments"), list):
+        raise ValueError(f"{path} is not a run record (expected an object with a 'segments' list)")
+    return config
+
+
+def open_segment(folder: Path, first_epoch: int) -> list[dict[str, Any]]:
+    """Append this process's segment (commit, machine, versions, first epoch) to the run's record; return all."""
+    previous = read_run_config(folder)
+    # segments of epochs a resume dropped (a corrupted checkpoint) are kept: they still say where those ran
+    segments = [] if previous is None else previous["segments"]
+    segments.append(
+        {
+            "first_epoch": first_epoch,
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            "git_commit": git_commit(),
+            "machine": machine(),
+            "versions": versions(),
+        }
+    )
+    results.write_json_atomic(folder / results.RUN_CONFIG_FILE, {"segments": segments})
+    return segments
+
+
+def close_segment(folder: Path, segments: list[dict[str, Any]]) -> None:
+    """Mark the run done: the last segment's finish time in ``run.json``, then the ``done`` marker."""
+    now = time.strftime("%Y-%m-%dT%H:%M:%S")
+    segments[-1]["finished"] = now
+    results.write_json_atomic(folder / results.RUN_CONFIG_FILE, {"segments": segments})
+    results.write_atomic(folder / results.DONE_FILE, now + "\n")
+
+
+def write_folder_config(out: Path, config: dict[str, Any]) -> dict[str, Any]:
+    """Merge ``config`` into ``out/config.json`` (see :func:`_merged_config`) under the folder's lock; return it.
+
+    Under the lock because several processes may start runs into one folder at once (harness
+    scripts, two ``soc-bench run`` commands): an unlocked read-merge-write could lose a method.
+    """
+    path = out / "config.json"
+    with results.locked(out):
+        if path.exists():
+            config = _merged_config(path, config)
+        results.write_json_atomic(path, config)
+    return config
 
 
 def _progress(label: str, budget: Budget, done: int, position: int, enabled: bool):
@@ -166,6 +232,24 @@ def _progress(label: str, budget: Budget, done: int, position: int, enabled: boo
     except ImportError:  # progress bars are a nicety: run without them
         return None
     return tqdm(total=budget.epochs, initial=done, desc=label, position=position, unit="epoch", leave=True)
+
+
+def _exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+    """Pool-worker initializer: end this worker when the process that started it is gone.
+
+    A pool worker outlives a killed parent (SIGKILL, or SIGTERM, which skips the pool's
+    shutdown) and would go on writing a run that a resumed ``soc-bench run`` also writes.
+    A worker's parent pid changes when its parent dies (it is re-parented), so a daemon
+    thread polls it. The run's files are written atomically, so exiting at any point
+    leaves a resumable run.
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(poll_s)
+        os._exit(1)  # no cleanup: the parent that would collect the result is gone
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _run_pair_job(args: tuple[str, Pair, int, bool]) -> str | None:
@@ -264,10 +348,7 @@ def run_experiment(
             f"the checkout has uncommitted changes ({config['git_commit']}): paper-budget results must come "
             "from a clean commit; commit first, or pass --allow-dirty (the report will say so)"
         )
-    previous = out / "config.json"
-    if previous.exists():
-        config = _merged_config(previous, config)
-    results.write_json_atomic(previous, config)
+    write_folder_config(out, config)
     # seed-major: a campaign stopped part-way has the same seeds for every method
     pairs = [Pair(name, m.name, s, budget, device, m) for s in range(seeds) for m in experiment.methods]
     jobs_args = [(str(out), pair, i if jobs > 1 else 0, progress) for i, pair in enumerate(pairs)]
@@ -277,7 +358,9 @@ def run_experiment(
         failed = [_run_pair_job(args) for args in jobs_args]
     else:
         context = multiprocessing.get_context("spawn")  # no forked torch/OpenMP state in the workers
-        with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        with concurrent.futures.ProcessPoolExecutor(
+            max_workers=jobs, mp_context=context, initializer=_exit_with_parent, initargs=(os.getpid(),)
+        ) as pool:
             failed = [future.result() for future in [pool.submit(_run_pair_job, args) for args in jobs_args]]
     rows = results.merge_results(out)
     failed = [label for label in failed if label is not None]
