@@ -23,6 +23,13 @@ Shapes (B games, agents in ``possible_agents`` order):
 
 Both return ``terminated, truncated: bool[B]`` and infos with ``flat_action: int64[B]``
 and ``flat_reward: float32[B]``.
+
+**For adapters** (the batched Gymnasium and TorchRL views are built on these):
+``step_flat(flat_actions)`` steps with flat actions ``int[B]`` that are already
+aggregated (the aggregator is skipped; the rest of ``step``'s result is the same),
+``reset_games(rows)`` restarts some games now, as their auto-reset would (TorchRL's
+partial reset), and ``state`` is the games' current core state, to read (e.g. to draw
+other observations from it).
 """
 
 from __future__ import annotations
@@ -55,13 +62,44 @@ def _seeds(seed: int | Sequence[int] | None, num_envs: int) -> list[int | None]:
     return [base + i for i in range(num_envs)]
 
 
+def _check_flat_actions(actions: Any, num_envs: int, num_actions: int) -> np.ndarray:
+    """``actions`` as a fresh int64[B] array of flat actions in [0, num_actions), or ``ValueError`` / ``TypeError``."""
+    array = np.asarray(actions)
+    # the usual int64[B] input in one reduction (viewed as unsigned, a negative is huge)
+    if array.dtype == np.int64 and array.shape == (num_envs,) and array.view(np.uint64).max() < num_actions:
+        return array.copy()
+    if array.shape != (num_envs,):
+        raise ValueError(f"actions must have shape ({num_envs},), one flat action per game, got shape {array.shape}")
+    if not np.issubdtype(array.dtype, np.integer):
+        raise TypeError(f"actions must be integers, got dtype {array.dtype}")
+    if array.min() < 0 or array.max() >= num_actions:
+        raise ValueError(f"actions must be in [0, {num_actions}), got values in [{array.min()}, {array.max()}]")
+    return array.astype(np.int64)
+
+
+def _check_rows(rows: Any, num_envs: int) -> np.ndarray:
+    """``rows`` as int64[R]: distinct game indices in [0, B), or ``ValueError`` / ``TypeError``."""
+    array = np.asarray(rows)
+    if array.ndim != 1:
+        raise ValueError(f"rows must be a 1-D array of game indices, got shape {array.shape}")
+    if array.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if not np.issubdtype(array.dtype, np.integer):
+        raise TypeError(f"rows must be integer game indices (not a mask), got dtype {array.dtype}")
+    if array.min() < 0 or array.max() >= num_envs:
+        raise ValueError(f"rows must be in [0, {num_envs}), got values in [{array.min()}, {array.max()}]")
+    if np.unique(array).size != array.size:
+        raise ValueError(f"rows must be distinct, got {array.tolist()}")
+    return array.astype(np.int64)
+
+
 def _fits_int64(dtype: np.dtype) -> bool:
     """Whether every value of the integer ``dtype`` is exact as int64 (not uint64, not a non-integer)."""
     return dtype.kind == "i" or (dtype.kind == "u" and dtype.itemsize < 8)
 
 
 class _VectorBase:
-    """Streams, seeding and action checks shared by the vector envs."""
+    """Streams, seeding, action checks and partial resets shared by the vector envs."""
 
     possible_agents: list[str]
 
@@ -80,6 +118,31 @@ class _VectorBase:
     def _require_reset(self) -> None:
         if self._uniforms is None:
             raise ValueError("step() called before reset(); call reset() first")
+
+    def reset_games(self, rows: Any) -> tuple[Any, dict[str, Any]]:
+        """Restart the games ``rows`` now, as their auto-reset would; the other games go on unchanged.
+
+        Each restarted game draws its next episode from its own stream, exactly as when it
+        ends inside ``step`` (TorchRL's partial reset, for games that did not end).
+
+        Args:
+            rows: int[R], distinct game indices in [0, B) (empty: nothing restarts).
+
+        Returns:
+            ``(observations, infos)`` of every game, as ``reset`` returns them (Catch:
+            ``{"decision_step": bool[B]}``, ``copy=False``: the env's buffers; Pac-Boy:
+            ``{"active": bool[B, 77]}``); the restarted rows show their first observation.
+
+        Raises:
+            ValueError: before the first ``reset``, or ``rows`` not 1-D, out of range or repeated.
+            TypeError: ``rows`` are not integers (a bool mask is refused: pass ``np.flatnonzero(mask)``).
+        """
+        self._require_reset()
+        return self._restart(_check_rows(rows, self.num_envs))
+
+    def _restart(self, rows: np.ndarray) -> tuple[Any, dict[str, Any]]:
+        """:meth:`reset_games` of checked rows (int64[R])."""
+        raise NotImplementedError
 
     def _array(self, name: str, value: Any, shape: tuple[int, ...], integer: bool, high: int | None) -> np.ndarray:
         array = np.asarray(value)
@@ -142,6 +205,7 @@ class CatchVectorEnv(_VectorBase):
         self.config = CatchConfig(max_steps=max_cycles, **config)
         self._tables, self._tables_config = catch_soc.step_tables(self.config), self.config
         self._state: catch_soc.CatchSoCState | None = None
+        self._silent = np.zeros(self.num_envs, dtype=np.int64)  # step_flat's messages when none are given
         n, b = self.config.size, self.num_envs
         self._widths = (n * n, self.config.bbox**2 + self.config.num_messages)
         self._shapes = ((b, 1, n, n), (b, self._widths[1]))
@@ -214,6 +278,15 @@ class CatchVectorEnv(_VectorBase):
             return {"high_0": high, "low_0": low}
         return {"high_0": screen.reshape(self._shapes[0]), "low_0": box}
 
+    @property
+    def state(self) -> catch_soc.CatchSoCState | None:
+        """The B games' current state (None before the first :meth:`reset`), to read only.
+
+        The env's own object: a step, a reset or :meth:`reset_games` may update it in place
+        or replace it, so read what you need before the next call.
+        """
+        return self._state
+
     def reset(self, seed: int | Sequence[int] | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Start B episodes; ``seed`` as in the module docs (None continues the streams)."""
         if seed is not None or self._uniforms is None:
@@ -223,6 +296,18 @@ class CatchVectorEnv(_VectorBase):
             self._ints, self._state = self._kernels.state_matrix(self._state)
         return self._observe(self._state), {"decision_step": np.ones(self.num_envs, dtype=bool)}
 
+    def _restart(self, rows: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        self._refresh_tables()
+        catch_soc.reset_rows(self.config, self._state, self._uniforms, rows)
+        decision = catch_soc.is_decision_step(self.config, self._state, self._tables)
+        return self._observe(self._state), {"decision_step": decision}
+
+    def _refresh_tables(self) -> None:
+        if self._tables_config is not self.config:  # a replaced config: its own tables
+            self._tables, self._tables_config = catch_soc.step_tables(self.config), self.config
+            if self._kernels is not None:
+                self._parameters = self._kernels.parameters(self.config, self._tables)
+
     def step(self, actions: dict[str, Any]) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict]:
         """Step all B games; finished games reset in the same call."""
         self._require_reset()
@@ -230,10 +315,7 @@ class CatchVectorEnv(_VectorBase):
             got = sorted(actions) if isinstance(actions, dict) else type(actions).__name__
             raise ValueError(f"actions must be a dict with keys {self.possible_agents}, got {got}")
         b = self.num_envs
-        if self._tables_config is not self.config:  # a replaced config: its own tables
-            self._tables, self._tables_config = catch_soc.step_tables(self.config), self.config
-            if self._kernels is not None:
-                self._parameters = self._kernels.parameters(self.config, self._tables)
+        self._refresh_tables()
         aggregator = self.aggregator
         plain = type(aggregator) is Projection and aggregator.index == 0 and aggregator.epsilon == 0.0
         if self._kernels is not None and plain:
@@ -254,6 +336,39 @@ class CatchVectorEnv(_VectorBase):
             flat = low  # what the aggregator returns (_array made a fresh int64 copy), without the call
         else:
             flat = aggregator(low[:, None], np.ones((b, 1), dtype=bool), NUM_ACTIONS, self._aggregator_uniforms)
+        return self._advance(messages, flat)
+
+    def step_flat(
+        self, flat_actions: Any, messages: Any = None
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Step all B games with flat (paddle) actions, the aggregator skipped; finished games reset in the same call.
+
+        Args:
+            flat_actions: int[B] in {0, 1, 2}, the actions the game takes (``infos["flat_action"]``
+                is a copy of them).
+            messages: int[B], the high agent's messages (None: message 0 in every game; the
+                messages change only the SoC rewards, never the flat game).
+
+        Returns:
+            What :meth:`step` returns.
+
+        Raises:
+            ValueError: before the first :meth:`reset`, or actions of the wrong shape or out of range.
+            TypeError: actions that are not integers.
+        """
+        self._require_reset()
+        flat = _check_flat_actions(flat_actions, self.num_envs, NUM_ACTIONS)
+        if messages is None:
+            messages = self._silent
+        else:
+            messages = self._int_actions("high_0", messages, self.config.num_messages)
+        self._refresh_tables()
+        return self._advance(messages, flat)
+
+    def _advance(
+        self, messages: np.ndarray, flat: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict]:
+        """The game part of :meth:`step`, from checked int64[B] messages and flat actions."""
         if self._kernels is not None:  # checked actions: the kernel finds them in range
             return self._step_numba(messages, flat)
         outcome = catch_soc.step(self.config, self._state, messages, flat, self._tables)
@@ -375,11 +490,29 @@ class PacBoyVectorEnv(_VectorBase):
         out[:, maze.NUM_FRUITS :] = pacboy * maze.NUM_CELLS + ghosts  # pac_boy_soc.ghost_state_index
         return out
 
+    @property
+    def state(self) -> pac_boy.PacBoyState | None:
+        """The B games' current state (None before the first :meth:`reset`), to read only.
+
+        ``pacboy: int64[B]``, ``ghosts: int64[B, 2]`` (open-cell indices), ``fruits:
+        bool[B, 75]``, ``t: int64[B]``. The env's own object: a step replaces it and
+        :meth:`reset_games` updates it in place, so read what you need before the next call.
+        """
+        return self._state
+
     def reset(self, seed: int | Sequence[int] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Start B episodes: (local states int64[B, 77], {"active": bool[B, 77]})."""
         if seed is not None or self._uniforms is None:
             self._seed(seed)
         self._state = pac_boy.reset(self.config, self._uniforms)
+        return self._first_observations()
+
+    def _restart(self, rows: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        pac_boy.reset_rows(self.config, self._state, self._uniforms, rows)
+        return self._first_observations()
+
+    def _first_observations(self) -> tuple[np.ndarray, dict[str, Any]]:
+        """What a reset returns for the current state; the active agents (whose votes count) kept."""
         active = pac_boy_soc.active(self._state)
         self._active = active.copy()
         return self._observe(self._state), {"active": active}
@@ -390,6 +523,27 @@ class PacBoyVectorEnv(_VectorBase):
         flat = self._kernel_flat(actions) if self.backend == "numba" else None
         if flat is None:
             flat = self._flat_actions(actions)
+        return self._advance(flat)
+
+    def step_flat(self, flat_actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Step all B games with flat actions, the aggregator skipped; finished games reset in the same call.
+
+        Args:
+            flat_actions: int[B] in {0, 1, 2, 3}, Pac-Boy's moves (``infos["flat_action"]`` is
+                a copy of them).
+
+        Returns:
+            What :meth:`step` returns (the agents' rewards are those of the moves made).
+
+        Raises:
+            ValueError: before the first :meth:`reset`, or actions of the wrong shape or out of range.
+            TypeError: actions that are not integers.
+        """
+        self._require_reset()
+        return self._advance(_check_flat_actions(flat_actions, self.num_envs, maze.NUM_ACTIONS))
+
+    def _advance(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """The game part of :meth:`step`, from checked int64[B] flat actions: the kernel, else numpy."""
         if self.backend == "numba":
             result = self._kernel_step(flat)
             if result is not None:

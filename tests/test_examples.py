@@ -12,6 +12,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 HAS_TORCHRL = importlib.util.find_spec("torchrl") is not None
+HAS_PUFFERLIB = importlib.util.find_spec("pufferlib") is not None  # installed with --no-deps (see its docs)
 
 # script -> (arguments, a line its output must contain); "{tmp}" is a fresh folder
 SMOKE = {
@@ -27,10 +28,13 @@ SMOKE = {
     "custom_decomposition.py": (["--smoke"], "Passed Parallel API test"),
     "harness_q_catch.py": (["--budget", "smoke", "--out", "{tmp}"], "soc-bench report / compare read it"),
     "torchrl_catch.py": (["--smoke"], "TorchRL DQN, Catch 24x24"),
+    "pufferlib_catch.py": (["--smoke"], "PufferLib, Catch 10x10"),
     # one PPO iteration; without ray[rllib] (the main test environment) see test_example_runs
     "rllib_ppo.py": (["--smoke"], "iter   1  env steps"),
 }
 NOT_SMOKED = {"compare_flat_dqn_sb3.py"}  # writes docs/results/; the learners issue's tests cover its parts
+# run at the smoke budget, rerun and killed-and-resumed in tests/test_third_party.py
+NOT_SMOKED |= {"third_party_torchrl_vdn.py", "third_party_sb3_ppo_shared.py"}
 
 
 def test_every_example_is_smoked():
@@ -42,6 +46,8 @@ def test_every_example_is_smoked():
 def test_example_runs(script, tmp_path):
     if script == "torchrl_catch.py" and not HAS_TORCHRL:
         pytest.skip("torchrl is not installed")
+    if script == "pufferlib_catch.py" and not HAS_PUFFERLIB:
+        pytest.skip("pufferlib-core is not installed")
     args, expected = SMOKE[script]
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     env = {**os.environ, "PYTHONPATH": str(ROOT), "SDL_VIDEODRIVER": "dummy"}

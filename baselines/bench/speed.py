@@ -347,6 +347,11 @@ def cases() -> list[Case]:
             "env steps, all seeds",
         )
     )
+    # the integrations' rows live beside the integrations' code; imported here because they import this module
+    from baselines.bench import speed_vector_apis, speed_views
+
+    out += speed_views.cases()
+    out += speed_vector_apis.cases()
     return out
 
 

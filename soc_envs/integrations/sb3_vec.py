@@ -7,6 +7,11 @@ SB3 expects: a finished game's last observation is in its info's
 ``"terminal_observation"``, ``"TimeLimit.truncated"`` marks a truncation, and the returned
 observation is already the first of the next episode.
 
+These are SB3 adapters over the batched Gymnasium flat views of
+:mod:`soc_envs.envs.flat_vector` (what ``gymnasium.make_vec`` returns; numba kernels when
+installed): the stepping and the observations are theirs, the SB3 API (``seed``,
+``step_async`` / ``step_wait``, float32 rewards, a list of infos) is this module's.
+
     from stable_baselines3 import DQN
     from soc_envs.integrations.sb3_vec import CatchFlatVecEnv
     venv = CatchFlatVecEnv(num_envs=8, size=24)
@@ -19,42 +24,37 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
-from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from soc_envs.core import catch, pac_boy, pac_boy_soc
-from soc_envs.core import pac_boy_maze as maze
 from soc_envs.core._validate import check_choice, check_int
-from soc_envs.core.catch import CatchConfig
 from soc_envs.core.pac_boy import PacBoyConfig
-from soc_envs.core.rng import BatchUniforms
+from soc_envs.envs.flat_vector import CatchFlatVectorEnv, PacBoyFlatVectorEnv
 
 
-class _CoreVecEnv(VecEnv):
-    """The VecEnv plumbing; subclasses provide the core calls and the observation."""
+class _FlatVecEnv(VecEnv):
+    """The SB3 API over a batched flat view (``vector_env``)."""
 
     metadata = {"render_modes": []}
 
-    def __init__(self, num_envs: int, observation_space: spaces.Space, action_space: spaces.Discrete) -> None:
+    def __init__(self, vector_env: CatchFlatVectorEnv | PacBoyFlatVectorEnv) -> None:
         self.render_mode = None  # SB3 reads it; these batched views do not render
-        super().__init__(check_int("num_envs", num_envs, minimum=1), observation_space, action_space)
-        self._uniforms: BatchUniforms | None = None
-        self._state: Any = None
+        self.vector_env = vector_env
+        space = vector_env.single_observation_space
+        super().__init__(vector_env.num_envs, space, vector_env.single_action_space)
+        self._started = False
         self._actions: np.ndarray | None = None
 
     def reset(self) -> np.ndarray:
         """Start every game; seeds given by :meth:`seed` apply here (game i: seed + i)."""
-        if self._uniforms is None or any(s is not None for s in self._seeds):
-            generators = [seeding.np_random(s)[0] for s in self._seeds]
-            self._uniforms = BatchUniforms(generators)
+        seeds = self._seeds if any(s is not None for s in self._seeds) else None  # None: the streams go on
+        obs, _ = self.vector_env.reset(seed=seeds)
         self._reset_seeds()
-        self._state = self._core_reset()
-        return self._observe()
+        self._started = True
+        return obs
 
     def step_async(self, actions: np.ndarray) -> None:
         """Store ``actions`` (int[B] flat actions) for :meth:`step_wait`."""
-        if self._state is None:
+        if not self._started:
             raise ValueError("step() called before reset(); call reset() first")
         actions = np.asarray(actions)
         if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
@@ -65,18 +65,13 @@ class _CoreVecEnv(VecEnv):
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
         """Step every game: (obs, rewards float32[B], dones bool[B], infos)."""
-        outcome = self._core_step(self._actions)
-        self._state = outcome.state
-        done = outcome.terminated | outcome.truncated
+        obs, rewards, terminated, truncated, vector_infos = self.vector_env.step(self._actions)
+        done = terminated | truncated
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        if done.any():
-            final = self._observe()
-            rows = np.nonzero(done)[0]
-            for i in rows:
-                infos[i]["terminal_observation"] = final[i]
-                infos[i]["TimeLimit.truncated"] = bool(outcome.truncated[i])
-            self._core_reset_rows(rows)
-        return self._observe(), outcome.reward.astype(np.float32), done, infos
+        for i in np.flatnonzero(done):
+            infos[i]["terminal_observation"] = vector_infos["final_obs"][i]
+            infos[i]["TimeLimit.truncated"] = bool(truncated[i])
+        return obs, rewards.astype(np.float32), done, infos
 
     def close(self) -> None:
         """Nothing to release."""
@@ -98,59 +93,46 @@ class _CoreVecEnv(VecEnv):
         return [False] * len(self._get_indices(indices))
 
 
-class CatchFlatVecEnv(_CoreVecEnv):
+class CatchFlatVecEnv(_FlatVecEnv):
     """B flat Catch games: obs uint8[B, 1, N, N], actions int[B] in {0, 1, 2}, the flat reward.
 
     ``max_cycles`` truncates (None: never), as in every soc_envs view.
+
+    Attributes:
+        config: the games' :class:`~soc_envs.core.catch.CatchConfig`.
+        vector_env: the :class:`~soc_envs.envs.flat_vector.CatchFlatVectorEnv` stepped.
     """
 
     def __init__(self, num_envs: int, size: int = 24, max_cycles: int | None = None) -> None:
-        max_steps = None if max_cycles is None else check_int("max_cycles", max_cycles, minimum=1)
-        self.config = CatchConfig(size=size, max_steps=max_steps)
-        obs = spaces.Box(0, 1, shape=(1, size, size), dtype=np.uint8)
-        super().__init__(num_envs, obs, spaces.Discrete(catch.NUM_ACTIONS))
-
-    def _core_reset(self) -> catch.CatchState:
-        return catch.reset(self.config, self._uniforms)
-
-    def _core_reset_rows(self, rows: np.ndarray) -> None:
-        catch.reset_rows(self.config, self._state, self._uniforms, rows)
-
-    def _core_step(self, actions: np.ndarray) -> catch.CatchStep:
-        return catch.step(self.config, self._state, actions)
-
-    def _observe(self) -> np.ndarray:
-        return catch.screen(self.config, self._state)[:, None]
+        vector_env = CatchFlatVectorEnv(num_envs, size=size, max_cycles=max_cycles)
+        self.config = vector_env.config
+        super().__init__(vector_env)
 
 
-class PacBoyFlatVecEnv(_CoreVecEnv):
+class PacBoyFlatVecEnv(_FlatVecEnv):
     """B flat Pac-Boy games: obs the image uint8[B, 4, 11, 11] or the features uint8[B, 17252].
 
     ``max_cycles`` truncates (the paper's 300), as in every soc_envs view; ``**config`` are
     the other :class:`~soc_envs.core.pac_boy.PacBoyConfig` fields.
+
+    Attributes:
+        config: the games' :class:`~soc_envs.core.pac_boy.PacBoyConfig`.
+        obs_type: ``"image"`` or ``"features"``.
+        vector_env: the :class:`~soc_envs.envs.flat_vector.PacBoyFlatVectorEnv` stepped.
     """
 
     def __init__(self, num_envs: int, obs_type: str = "image", max_cycles: int = 300, **config: Any) -> None:
         self.obs_type = check_choice("obs_type", obs_type, ("image", "features"))
         if "max_steps" in config:
             raise TypeError("the truncation of every soc_envs view is max_cycles= (max_steps is the core's name)")
+        # checked here, before num_envs, with PacBoyConfig's own errors for unknown fields
         self.config = PacBoyConfig(max_steps=check_int("max_cycles", max_cycles, minimum=1), **config)
-        if obs_type == "image":
-            obs = spaces.Box(0, 1, shape=(4, maze.HEIGHT, maze.WIDTH), dtype=np.uint8)
-        else:
-            obs = spaces.Box(0, 1, shape=(pac_boy_soc.NUM_FEATURES,), dtype=np.uint8)
-        super().__init__(num_envs, obs, spaces.Discrete(maze.NUM_ACTIONS))
-
-    def _core_reset(self) -> pac_boy.PacBoyState:
-        return pac_boy.reset(self.config, self._uniforms)
-
-    def _core_reset_rows(self, rows: np.ndarray) -> None:
-        pac_boy.reset_rows(self.config, self._state, self._uniforms, rows)
-
-    def _core_step(self, actions: np.ndarray) -> pac_boy.PacBoyStep:
-        return pac_boy.step(self.config, self._state, actions, self._uniforms)
-
-    def _observe(self) -> np.ndarray:
-        if self.obs_type == "image":
-            return pac_boy.image(self._state)
-        return pac_boy_soc.features(self._state)
+        vector_env = PacBoyFlatVectorEnv(
+            num_envs,
+            obs_type=self.obs_type,
+            fruit_probability=self.config.fruit_probability,
+            fruit_reward=self.config.fruit_reward,
+            ghost_reward=self.config.ghost_reward,
+            max_cycles=self.config.max_steps,
+        )
+        super().__init__(vector_env)
