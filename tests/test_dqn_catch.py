@@ -56,7 +56,7 @@ def _assert_same_state(a: Learner, b: Learner) -> None:
 def test_config_defaults_are_the_papers_catch_column():
     c = DQNConfig()
     assert (c.buffer_size, c.batch_size, c.train_freq, c.target_update) == (10_000, 32, 4, 100)
-    assert (c.gamma, c.learning_rate, c.momentum) == (0.99, 1e-3, 0.95)
+    assert (c.gamma, c.learning_rate, c.momentum, c.rms_alpha, c.rms_eps) == (0.99, 1e-3, 0.0, 0.95, 1e-7)
     assert (c.epsilon_initial, c.epsilon_final, c.epsilon_anneal_steps) == (1.0, 0.01, 10_000)
     assert c.epsilon_schedule()(5_000) == pytest.approx(0.505)
     with pytest.raises(ValueError, match="batch_size"):
@@ -73,7 +73,7 @@ def test_the_paper_table_is_written_once():
     pac = DQNConfig.from_paper(pac_boy, device="cuda")
     assert (pac.buffer_size, pac.train_freq, pac.target_update, pac.gamma) == (100_000, 1, 1_000, 0.9)
     assert (pac.learning_rate, pac.epsilon_final, pac.epsilon_anneal_steps) == (0.00025, 0.1, 100_000)
-    assert (pac.learning_starts, pac.momentum, pac.device) == (10_000, 0.95, "cuda")
+    assert (pac.learning_starts, pac.momentum, pac.rms_eps, pac.device) == (10_000, 0.0, 1e-7, "cuda")
     assert (catch.popart_beta, pac_boy.popart_beta) == (None, 0.00025)
     assert paper_table.BY_ENV == {"catch": catch, "pac_boy": pac_boy}
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -589,3 +589,11 @@ def test_high_clock_survives_a_checkpoint_and_training_continues_exactly(tmp_pat
     resumed.train(79)
     _assert_same_state(resumed, learner)
     assert resumed.high.updates == learner.high.updates > 0
+
+
+def test_the_default_optimizer_is_the_rmsprop_reading():
+    """The protocol's decision (docs/protocol.md, section 3): the table's 0.95 is RMSprop's decay, no momentum."""
+    reading = paper_table.OPTIMIZER_READINGS["rmsprop"]
+    for column in (paper_table.CATCH, paper_table.PAC_BOY):
+        assert {field: getattr(column, field) for field in reading} == reading
+    assert {field: getattr(DQNConfig(), field) for field in reading} == reading

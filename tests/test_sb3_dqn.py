@@ -328,7 +328,8 @@ def test_paper_hyper_parameters():
         assert model.target_update_interval == expected["target_update"]
         optimizer = model.policy.optimizer
         assert isinstance(optimizer, torch.optim.RMSprop)
-        assert optimizer.defaults["lr"] == expected["learning_rate"] and optimizer.defaults["momentum"] == 0.95
+        assert optimizer.defaults["lr"] == expected["learning_rate"] and optimizer.defaults["momentum"] == 0.0
+        assert (optimizer.defaults["alpha"], optimizer.defaults["eps"]) == (0.95, 1e-7)
     for env, column in (("catch", paper_table.CATCH), ("pac_boy", paper_table.PAC_BOY)):
         for key in sb3_dqn._TABLE_FIELDS:  # the one table, not a copy
             assert getattr(paper_config(env), key) == getattr(column, key), (env, key)

@@ -112,8 +112,11 @@ def test_one_seed_follows_flat_dqn_to_float32_rounding():
     flat.train(400)
     np.testing.assert_array_equal(ours.agent.buffer.actions[0], flat.agent.buffer.actions)
     np.testing.assert_array_equal(ours.agent.buffer.rewards[0], flat.agent.buffer.rewards)
+    # atol 1e-5: under the default optimizer (eps 1e-7) a weight whose gradient is near 0 steps by up
+    # to lr * g / (|g| + eps), so a rounding difference in g moves it by more than under eps 0.01
+    # (measured: 4 of 131072 weights differ, by at most 3.4e-6); a real divergence is steps of lr = 1e-3
     for a, b in zip(seed_weights(ours, 0), flat.agent.online.state_dict().values(), strict=True):
-        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
     assert ours.agent.updates == flat.agent.updates and ours.agent.steps == flat.agent.steps
 
 

@@ -184,7 +184,7 @@ def read_folder(folder: Path) -> tuple[Experiment, dict[str, Any], list[dict[str
 
 
 def _seeds_present(config: dict[str, Any], rows: list[dict[str, Any]]) -> str:
-    """"5 seeds", or "3-4 of 5 seeds" while some methods' seeds are still to run (a campaign part-way)."""
+    """The seeds a folder holds: "5 seeds", or "3-4 of 5 seeds" while some are still to run."""
     planned = len(config.get("seeds", []))
     per_method: dict[str, set[Any]] = {}
     for row in rows:

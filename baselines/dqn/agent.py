@@ -61,7 +61,7 @@ class DQNConfig:
     learning_rate: float = CATCH.learning_rate
     """RMSprop step size."""
     momentum: float = CATCH.momentum
-    """torch RMSprop's ``momentum`` (the current reading of the table's 0.95, see the paper table)."""
+    """torch RMSprop's heavy-ball ``momentum`` (0: the table's 0.95 is the decay ``rms_alpha``; see the paper table)."""
     rms_alpha: float = CATCH.rms_alpha
     """RMSprop decay of the mean squared gradient (**decided**, see the paper table)."""
     rms_eps: float = CATCH.rms_eps

@@ -37,17 +37,16 @@ class PaperDQNSettings:
     learning_rate: float
     """RMSprop step size (paper: Catch 0.001, Pac-Boy 0.00025)."""
     momentum: float
-    """torch RMSprop's heavy-ball ``momentum`` (paper's table: "momentum 0.95" for both).
-    **Current reading, see issue**: the table's 0.95 is read as torch's ``momentum`` argument;
-    it may instead name RMSprop's decay rate (``rms_alpha``, Keras' ``rho``), with no heavy-ball
-    momentum at all (/work/shared/paper.md, "Correction of an earlier decision"). The fidelity
-    issue decides by measurement; until then this value stays."""
+    """torch RMSprop's heavy-ball ``momentum``: 0, none (**decided**, the ``rmsprop`` reading of
+    :data:`OPTIMIZER_READINGS`). The table's "momentum 0.95" names RMSprop's decay
+    (:attr:`rms_alpha`, Keras' ``rho``), as in the authors' group's code (Maluuba/hra) and
+    DeepMind's DQN; the measurement behind it is in ``docs/protocol.md``, section 3."""
     rms_alpha: float
-    """RMSprop decay of the mean squared gradient (not in the paper's table; **decided**: 0.95,
-    DQN's "squared gradient momentum")."""
+    """RMSprop decay of the mean squared gradient: the table's "momentum 0.95" (Keras' ``rho``)."""
     rms_eps: float
-    """RMSprop term added to the root mean square (not in the paper's table; **decided**: 0.01,
-    DQN's "min squared gradient"; torch adds it outside the square root)."""
+    """RMSprop term added to the root mean square (not in the paper's table; **decided**: 1e-7,
+    Keras 1.2's ``epsilon`` in the authors' group's code; torch adds it outside the square root, as
+    Keras does)."""
     epsilon_initial: float
     """Training epsilon at the first transition (paper: 1 for both)."""
     epsilon_final: float
@@ -72,9 +71,9 @@ CATCH = PaperDQNSettings(
     target_update=100,
     gamma=0.99,
     learning_rate=1e-3,
-    momentum=0.95,
+    momentum=0.0,
     rms_alpha=0.95,
-    rms_eps=0.01,
+    rms_eps=1e-7,
     epsilon_initial=1.0,
     epsilon_final=0.01,
     epsilon_anneal_steps=10_000,
@@ -92,9 +91,9 @@ PAC_BOY = PaperDQNSettings(
     target_update=1_000,
     gamma=0.9,
     learning_rate=0.00025,
-    momentum=0.95,
+    momentum=0.0,
     rms_alpha=0.95,
-    rms_eps=0.01,
+    rms_eps=1e-7,
     epsilon_initial=1.0,
     epsilon_final=0.1,
     epsilon_anneal_steps=100_000,
@@ -114,10 +113,10 @@ OPTIMIZER_READINGS: dict[str, dict[str, float]] = {
 adds ``eps`` outside the square root, as Keras does):
 
 - ``heavy_ball``: torch's heavy-ball ``momentum=0.95`` on RMSprop with decay 0.95 and DQN's
-  0.01 (the reading of sessions 1-5);
+  0.01 (the reading of sessions 1-6);
 - ``rmsprop``: no heavy-ball momentum, decay (Keras' ``rho``) 0.95, ``eps=1e-7``: the optimizer
   of the authors' group's public code of that year (Maluuba/hra: ``RMSprop(rho=.95,
-  epsilon=1e-7)``).
+  epsilon=1e-7)``): the default (:data:`CATCH`, :data:`PAC_BOY`) since session 7.
 
 ``catch24_optimizer`` (:mod:`baselines.bench.experiments`) runs both side by side."""
 

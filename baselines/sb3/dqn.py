@@ -128,7 +128,7 @@ class SB3DQNConfig:
     learning_rate: float = CATCH.learning_rate
     """RMSprop step size."""
     momentum: float = CATCH.momentum
-    """RMSprop momentum, torch's ``momentum`` argument."""
+    """RMSprop heavy-ball momentum, torch's ``momentum`` argument (0: the table's 0.95 is ``rms_alpha``)."""
     rms_alpha: float = CATCH.rms_alpha
     """RMSprop decay of the mean squared gradient."""
     rms_eps: float = CATCH.rms_eps
