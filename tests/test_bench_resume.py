@@ -166,3 +166,16 @@ def test_pool_workers_exit_when_their_parent_dies(tmp_path: Path) -> None:
         time.sleep(0.1)
     os.kill(worker, 9)
     raise AssertionError(f"pool worker {worker} outlived its parent by 20 s")
+
+
+def test_a_note_added_to_config_json_survives_the_next_run(tmp_path: Path) -> None:
+    from baselines.bench import runner
+
+    out = tmp_path / "out"
+    runner.run_experiment("fruit1", out, budget="smoke", seeds=1, progress=False)
+    config = json.loads((out / "config.json").read_text())
+    config["recorded_after_the_run"] = "how the first runs were made"
+    (out / "config.json").write_text(json.dumps(config))
+    runner.run_experiment("fruit1", out, budget="smoke", seeds=2, progress=False)
+    merged = json.loads((out / "config.json").read_text())
+    assert merged["recorded_after_the_run"] == "how the first runs were made" and merged["seeds"] == [0, 1]

@@ -378,7 +378,8 @@ def _merged_config(path: Path, config: dict[str, Any]) -> dict[str, Any]:
 
     The experiment and budget must be the same, and a method of the same name the same
     method. New methods are added to the record, so a results folder can grow by ``--method``, and
-    ``--only`` keeps what it does not run.
+    ``--only`` keeps what it does not run. Keys of the old record that this code does not write
+    (a note added about earlier runs) are kept.
 
     Raises:
         ValueError: the folder holds another experiment or budget, a method of the same name
@@ -405,7 +406,9 @@ def _merged_config(path: Path, config: dict[str, Any]) -> dict[str, Any]:
             )
     seeds = sorted(set(old.get("seeds") or []) | set(config["seeds"]))
     plugins = {**(old.get("plugins") or {}), **config["plugins"]}
-    return {**config, "methods": methods, "plugins": plugins, "seeds": seeds}
+    # keys this code does not write (a note added by hand about how earlier runs were made) stay
+    kept = {key: value for key, value in old.items() if key not in config}
+    return {**kept, **config, "methods": methods, "plugins": plugins, "seeds": seeds}
 
 
 def _run_on_ray(jobs_args: list[tuple[str, Pair, int, bool]], address: str | None) -> list[str | None]:
