@@ -89,21 +89,20 @@ def test_each_process_that_runs_a_run_adds_a_segment_to_its_record(finished, mon
     from baselines.bench import report, runner
 
     out, folder, _ = finished
-    first = runner.read_run_config(folder)["segments"]
+    first = results.read_run_config(folder)["segments"]
     assert [s["first_epoch"] for s in first] == [0] and "finished" in first[0]
     assert first[0]["machine"]["cores"] >= 1 and "numpy" in first[0]["versions"]
     # a resume from epoch 1, at another commit
     (folder / "checkpoint_2.ckpt").unlink()
     monkeypatch.setattr(runner, "git_commit", lambda: "feedbee" + "0" * 33)
     run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke"), progress=False)
-    segments = runner.read_run_config(folder)["segments"]
+    segments = results.read_run_config(folder)["segments"]
     assert [s["first_epoch"] for s in segments] == [0, 1]
     assert segments[0]["git_commit"] == first[0]["git_commit"] and segments[1]["git_commit"].startswith("feedbee")
     assert report.run_commits(out) == f"{str(first[0]['git_commit'])[:7]} then feedbee (1 run)"
 
 
 def test_a_corrupted_run_record_meets_a_clear_message(finished):
-    from baselines.bench import runner
 
     out, folder, _ = finished
     (folder / results.RUN_CONFIG_FILE).write_text("{not json")
@@ -111,7 +110,7 @@ def test_a_corrupted_run_record_meets_a_clear_message(finished):
         run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke"), progress=False)
     (folder / results.RUN_CONFIG_FILE).write_text("[]")
     with pytest.raises(ValueError, match="not a run record"):
-        runner.read_run_config(folder)
+        results.read_run_config(folder)
 
 
 def test_runs_from_before_run_records_are_counted_as_unrecorded(finished):

@@ -77,6 +77,22 @@ def assert_td_equal(ours, ref, what, actions=True):
         assert torch.equal(a, b), (what, key, a, b)
 
 
+def step_beside_single_envs(env, td_, refs, refs_, rng, t):
+    """One random step of the batched env and of each single env (refs_ updated in place); check them equal.
+
+    Returns the batched env's step and its next root (reset where done).
+    """
+    td_.update(random_actions(env, rng))
+    td, td_ = env.step_and_maybe_reset(td_)
+    for i, ref in enumerate(refs):
+        for group in env.group_map:
+            refs_[i].set((group, "action"), td.get((group, "action"))[i].clone())
+        step, refs_[i] = ref.step_and_maybe_reset(refs_[i])
+        assert_td_equal(td[i], step, f"step {t} game {i}")
+        assert_td_equal(td_[i], refs_[i], f"after step {t} game {i} (reset where done)", actions=False)
+    return td, td_
+
+
 @pytest.mark.parametrize("name", list(CASES))
 def test_check_env_specs_and_the_wrappers_specs(name):
     cls, make, kwargs, _ = CASES[name]
@@ -104,14 +120,7 @@ def test_transitions_equal_make_torchrl_env_on_single_envs_seeded_seed_plus_i(na
     rng = np.random.default_rng(0)
     done_steps = 0
     for t in range(steps):
-        td_.update(random_actions(env, rng))
-        td, td_ = env.step_and_maybe_reset(td_)
-        for i, ref in enumerate(refs):
-            for group in env.group_map:
-                refs_[i].set((group, "action"), td.get((group, "action"))[i].clone())
-            step, refs_[i] = ref.step_and_maybe_reset(refs_[i])
-            assert_td_equal(td[i], step, f"step {t} game {i}")
-            assert_td_equal(td_[i], refs_[i], f"after step {t} game {i} (reset where done)", actions=False)
+        td, td_ = step_beside_single_envs(env, td_, refs, refs_, rng, t)
         done_steps += int(td["next", "done"].sum())
     assert done_steps >= b  # the run crossed episode ends
 
@@ -147,14 +156,8 @@ def test_a_partial_reset_restarts_only_those_games_as_a_single_reset_would():
             td_.set("_reset", torch.tensor([[False], [True], [False]]))
             td_ = env.reset(td_)
             refs_[1] = refs[1].reset()
-        td_.update(random_actions(env, rng))
-        td, td_ = env.step_and_maybe_reset(td_)
-        for i, ref in enumerate(refs):
-            for group in env.group_map:
-                refs_[i].set((group, "action"), td.get((group, "action"))[i].clone())
-            step, refs_[i] = ref.step_and_maybe_reset(refs_[i])
-            assert_td_equal(td[i], step, f"step {t} game {i}")
-            assert_td_equal(td_[i], refs_[i], f"after step {t} game {i}", actions=False)
+        td, td_ = step_beside_single_envs(env, td_, refs, refs_, rng, t)
+        for i in range(b):
             if td["next", "done"][i]:
                 ends[i].append(t)
     assert ends == [[8], [11], [8]]  # episodes of 9 steps; game 1's second one started at step 3

@@ -10,7 +10,7 @@ from typing import Any
 from baselines.bench import statistics as st
 from baselines.bench.analysis import MethodSummary, check_claims, experiment_summaries
 from baselines.bench.experiments import Experiment
-from baselines.bench.results import DONE_FILE
+from baselines.bench.results import DONE_FILE, read_run_config
 from baselines.bench.statistics import Interval
 
 
@@ -38,8 +38,6 @@ def run_commits(folder: Path) -> str:
     Raises:
         ValueError: a ``run.json`` is unreadable.
     """
-    from baselines.bench.runner import read_run_config
-
     made: dict[str, int] = {}
     unrecorded = 0
     for run in sorted((folder / "runs").glob("*/seed_*")):

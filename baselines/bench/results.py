@@ -112,6 +112,22 @@ def locked(folder: Path) -> Iterator[None]:
         yield
 
 
+def read_run_config(folder: Path) -> dict[str, Any] | None:
+    """A run folder's ``run.json`` (None: none, from before it existed); ValueError if unreadable."""
+    path = folder / RUN_CONFIG_FILE
+    if not path.exists():
+        return None
+    try:
+        config = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise ValueError(
+            f"{path} is unreadable ({type(error).__name__}: {error}); delete it to start its record anew"
+        ) from None
+    if not isinstance(config, dict) or not isinstance(config.get("segments"), list):
+        raise ValueError(f"{path} is not a run record (expected an object with a 'segments' list)")
+    return config
+
+
 def run_dir(out: Path, method: str, seed: int) -> Path:
     """Where the (method, seed) pair keeps its rows and checkpoints."""
     safe = "".join(ch if ch.isalnum() or ch in "._=-" else "_" for ch in method)

@@ -168,25 +168,9 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
     return rows
 
 
-def read_run_config(folder: Path) -> dict[str, Any] | None:
-    """A run folder's ``run.json`` (None: none, from before it existed); ValueError if unreadable."""
-    path = folder / results.RUN_CONFIG_FILE
-    if not path.exists():
-        return None
-    try:
-        config = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as error:
-        raise ValueError(
-            f"{path} is unreadable ({type(error).__name__}: {error}); delete it to start its record anew"
-        ) from None
-    if not isinstance(config, dict) or not isinstance(config.get("segments"), list):
-        raise ValueError(f"{path} is not a run record (expected an object with a 'segments' list)")
-    return config
-
-
 def open_segment(folder: Path, first_epoch: int) -> list[dict[str, Any]]:
     """Append this process's segment (commit, machine, versions, first epoch) to the run's record; return all."""
-    previous = read_run_config(folder)
+    previous = results.read_run_config(folder)
     # segments of epochs a resume dropped (a corrupted checkpoint) are kept: they still say where those ran
     segments = [] if previous is None else previous["segments"]
     segments.append(
