@@ -9,6 +9,7 @@ soc-bench report DIR
 soc-bench table DIR [DIR ...] | soc-bench table --update README.md
 soc-bench compare RUN [RUN ...] --against REFERENCE [--out DIR]
 soc-bench export RUN --format marl-eval [--out FILE]
+soc-bench status DIR [--experiment E --budget B] [--seeds N] [--jobs J] [--rates FILE] [--json]
 soc-bench speed [--json] [--quick] [--seconds S] [--only REGEX] [--in-process]
 """
 
@@ -111,6 +112,20 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+DEFAULT_RATES = Path("docs/results/budget_time.json")
+"""The rates ``status`` uses when ``--rates`` is not given and this file exists (a checkout of the repository)."""
+
+
+def _status(args: argparse.Namespace) -> int:
+    from baselines.bench.status import folder_status, status_json, status_text
+
+    experiment = None if args.experiment is None else get_experiment(args.experiment)
+    rates = args.rates if args.rates is not None else (DEFAULT_RATES if DEFAULT_RATES.exists() else None)
+    status = folder_status(args.folder, experiment, args.budget, args.seeds, rates)
+    print(json.dumps(status_json(status, args.jobs), indent=2) if args.json else status_text(status, args.jobs))
+    return 0
+
+
 def _folders_output(args: argparse.Namespace, parser: argparse.ArgumentParser) -> object:
     """What ``compare``, ``export`` or ``table`` prints (each reads results folders)."""
     if args.command == "compare":
@@ -195,6 +210,19 @@ def _main(argv: list[str] | None) -> int:
     table.add_argument(
         "--update", type=Path, default=None, help="rewrite the table region of this Markdown file (e.g. README.md)"
     )
+    status = commands.add_parser("status", help="which (method, seed) pairs of a results folder are done; time left")
+    status.add_argument("folder", type=Path)
+    status.add_argument("--experiment", choices=sorted(EXPERIMENTS), default=None, help="for a folder not started yet")
+    status.add_argument("--budget", choices=BUDGETS, default=None, help="for a folder not started yet")
+    status.add_argument("--seeds", type=int, default=None, help="seeds (default: the folder's, else the budget's)")
+    status.add_argument("--jobs", type=int, default=2, help="parallel runs the wall-time estimate assumes (default 2)")
+    status.add_argument(
+        "--rates",
+        type=Path,
+        default=None,
+        help=f"benchmarks/budget_time.py's JSON, for methods with no rows yet (default: {DEFAULT_RATES} if present)",
+    )
+    status.add_argument("--json", action="store_true", help="plain data instead of a table")
     from baselines.bench import speed
 
     speed.add_arguments(commands.add_parser("speed", help="steps/s of our envs and learners against references"))
@@ -220,6 +248,14 @@ def _main(argv: list[str] | None) -> int:
         except RunsFailed as exc:  # some runs raised; the others finished and their results are written
             print(f"soc-bench: {exc}", file=sys.stderr)
             return 1
+    if args.command == "status":
+        if args.jobs < 1 or (args.seeds is not None and args.seeds < 1):
+            parser.error("--jobs and --seeds must be >= 1")
+        try:
+            return _status(args)
+        except ValueError as exc:
+            print(f"soc-bench: error: {exc}", file=sys.stderr)
+            return 2
     if args.command in ("compare", "export", "table"):
         try:
             print(_folders_output(args, parser))
