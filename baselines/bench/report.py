@@ -194,30 +194,62 @@ def _seeds_present(config: dict[str, Any], rows: list[dict[str, Any]]) -> str:
     return f"{have} of {planned} seeds"
 
 
-def results_table(folders: list[Path], link_root: Path | None = None) -> str:
-    """A Markdown table with one row per claim of each results folder: budget, verdict, evidence.
+TABLE_BUDGETS = ("smoke", "quick", "paper")
+"""The budget columns of :func:`results_table`, in this order; ``paper`` is always shown."""
 
-    Built by the same checks as the reports (:func:`baselines.bench.analysis.check_claims`),
-    so a README table made with it carries no hand-copied number. Links are relative to
-    ``link_root`` (default: the current folder).
+
+def _protocol_note(config: dict[str, Any]) -> str:
+    """A note for a folder made before the evaluation policy was recorded (docs/protocol.md section 10)."""
+    return "" if config.get("evaluation") is not None else "; old protocol"
+
+
+def results_table(folders: list[Path], link_root: Path | None = None) -> str:
+    """A Markdown table with one row per claim of each experiment and one column per budget.
+
+    Each cell holds the verdict of the claim on that budget's folder, a link to its report
+    (epochs and seeds in the link text, "old protocol" for folders made before the current
+    protocol, ``docs/protocol.md`` section 10) and the evidence; a budget with no folder
+    reads "not run yet". The verdicts are built by the same checks as the reports
+    (:func:`baselines.bench.analysis.check_claims`), so a README table made with it
+    carries no hand-copied number. Experiments appear in the order of their first folder.
+    Links are relative to ``link_root`` (default: the current folder).
+
+    Raises:
+        ValueError: a folder is not a results folder, or two folders hold the same
+            experiment at the same budget.
     """
-    lines = [
-        "| experiment | budget | claim | verdict | evidence (95% CIs over seeds) |",
-        "|---|---|---|---|---|",
-    ]
+    cells: dict[str, dict[str, dict[str, str]]] = {}  # experiment -> claim -> budget -> cell
+    where: dict[tuple[str, str], Path] = {}
+    budgets = {"paper"}
     for folder in folders:
         experiment, config, rows = read_folder(folder)
-        budget = config.get("budget", {})
+        budget_name = str(config.get("budget_name", "?"))
+        if (experiment.name, budget_name) in where:
+            raise ValueError(
+                f"two folders hold {experiment.name} at the {budget_name} budget: "
+                f"{where[experiment.name, budget_name]} and {folder}"
+            )
+        where[experiment.name, budget_name] = folder
+        budgets.add(budget_name)
         link = folder / "report.md"
         if link_root is not None:
             link = link.relative_to(link_root) if link.is_relative_to(link_root) else link
-        where = f"{config.get('budget_name', '?')}: {budget.get('epochs')} epochs, {_seeds_present(config, rows)}"
+        epochs = config.get("budget", {}).get("epochs")
+        label = f"{epochs} epochs, {_seeds_present(config, rows)}{_protocol_note(config)}"
+        claims = cells.setdefault(experiment.name, {})
         for verdict in check_claims(experiment, rows):
             evidence = verdict.evidence.replace("|", "/")
-            lines.append(
-                f"| [{experiment.name}]({link.as_posix()}) | {where} | {verdict.claim} | **{verdict.outcome}** "
-                f"| {evidence} |"
-            )
+            cell = f"**{verdict.outcome}** ([{label}]({link.as_posix()})): {evidence}"
+            claims.setdefault(verdict.claim, {})[budget_name] = cell
+    columns = [b for b in TABLE_BUDGETS if b in budgets] + sorted(budgets - set(TABLE_BUDGETS))
+    lines = [
+        "| experiment | claim | " + " | ".join(f"{b} budget" for b in columns) + " |",
+        "|---|---|" + "---|" * len(columns),
+    ]
+    for name, claims in cells.items():
+        for claim, by_budget in claims.items():
+            row = [by_budget.get(b, "not run yet") for b in columns]
+            lines.append(f"| {name} | {claim} | " + " | ".join(row) + " |")
     return "\n".join(lines)
 
 
