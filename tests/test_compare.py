@@ -29,7 +29,7 @@ def test_another_budget_or_evaluation_policy_is_refused(tmp_path, capsys):
     other = tmp_path / "greedy"
     shutil.copytree(RESULTS / "fruit1-quick", other)
     config = json.loads((other / "config.json").read_text())
-    config["evaluation"] = {"epsilon": 0.0}
+    config["evaluation"] = {"epsilon": 0.05}  # the reference evaluates greedily
     (other / "config.json").write_text(json.dumps(config))
     assert main(["compare", str(other), "--against", str(RESULTS / "fruit1-quick"), "--out", str(tmp_path / "c")]) == 2
     assert "evaluation" in capsys.readouterr().err

@@ -131,7 +131,7 @@ def test_bad_input_meets_a_clear_message(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="not a rates file of benchmarks/budget_time.py"):
         folder_status(tmp_path / "c", rates_path=tmp_path / "rates.json")
     (tmp_path / "c" / "config.json").write_text('{"experiment": ')
-    with pytest.raises(ValueError, match="config.json is unreadable"):
+    with pytest.raises(ValueError, match="not a soc-bench results folder"):
         folder_status(tmp_path / "c")
 
 

@@ -21,16 +21,13 @@ import os
 import sys
 from pathlib import Path
 
-from baselines.bench import results
 from baselines.bench.analysis import experiment_summaries
 from baselines.bench.experiments import (
     EXPERIMENTS,
-    Experiment,
-    experiment_from_config,
     parse_method_specs,
     with_methods,
 )
-from baselines.bench.report import results_table, summary_table, update_table, write_report
+from baselines.bench.report import read_folder, results_table, summary_table, update_table, write_report
 from baselines.bench.runner import BACKENDS, BUDGETS, DEVICES, RunsFailed, get_experiment, run_experiment
 
 
@@ -56,29 +53,18 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _experiment_of(folder: Path) -> tuple[Experiment, str]:
-    """The folder's experiment with every method its config.json records (plugins included)."""
-    config_path = folder / "config.json"
-    if not config_path.exists():
-        raise SystemExit(f"error: {folder} has no config.json (not a soc-bench results folder)")
-    config = json.loads(config_path.read_text())
-    return experiment_from_config(config), config.get("budget_name", "")
-
-
 def _plot(folder: Path) -> Path | None:
-    experiment, budget = _experiment_of(folder)
-    rows = results.read_csv(folder / "results.csv")
+    experiment, config, rows = read_folder(folder)
     if not rows:
         print(f"no results in {folder}", file=sys.stderr)
         return None
     from baselines.bench.plots import plot_experiment
 
-    return plot_experiment(experiment, rows, folder / "figures", budget)
+    return plot_experiment(experiment, rows, folder / "figures", config.get("budget_name", ""))
 
 
 def _report(folder: Path, figure: Path | None) -> Path:
-    experiment, _ = _experiment_of(folder)
-    rows = results.read_csv(folder / "results.csv")
+    experiment, _, rows = read_folder(folder)
     return write_report(experiment, rows, folder, figure)
 
 
@@ -107,7 +93,7 @@ def _run(args: argparse.Namespace) -> int:
         figure = None
     report = _report(out, figure)
     print()
-    print(summary_table(experiment_summaries(_experiment_of(out)[0], rows)))
+    print(summary_table(experiment_summaries(read_folder(out)[0], rows)))
     print(f"\nresults: {out / 'results.csv'}\nreport:  {report}")
     return 0
 
@@ -263,13 +249,17 @@ def _main(argv: list[str] | None) -> int:
         except (ValueError, OSError) as exc:
             print(f"soc-bench: error: {exc}", file=sys.stderr)
             return 2
-    if args.command == "plot":
-        figure = _plot(args.folder)
-        print(figure if figure else "no figure")
-        return 0 if figure else 1
-    figure = args.folder / "figures" / f"{_experiment_of(args.folder)[0].name}.png"
-    print(_report(args.folder, figure if figure.exists() else None))
-    return 0
+    try:
+        if args.command == "plot":
+            figure = _plot(args.folder)
+            print(figure if figure else "no figure")
+            return 0 if figure else 1
+        figure = args.folder / "figures" / f"{read_folder(args.folder)[0].name}.png"
+        print(_report(args.folder, figure if figure.exists() else None))
+        return 0
+    except ValueError as exc:  # not a results folder, or an unreadable config.json
+        print(f"soc-bench: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from baselines.bench import results
-from baselines.bench.experiments import Budget, Experiment, experiment_from_config
+from baselines.bench.experiments import Budget, Experiment
+from baselines.bench.report import read_folder
 
 RECENT_EPOCHS = 5
 """Partial runs: the per-epoch time is the mean wall time of this many latest epochs."""
@@ -169,13 +170,8 @@ def folder_status(
     """
     folder = Path(folder)
     config: dict[str, Any] | None = None
-    config_path = folder / "config.json"
-    if config_path.exists():
-        try:
-            config = json.loads(config_path.read_text())
-        except (OSError, json.JSONDecodeError) as error:
-            raise ValueError(f"{config_path} is unreadable ({type(error).__name__}: {error})") from None
-        recorded = experiment_from_config(config)
+    if (folder / "config.json").exists():
+        recorded, config, _ = read_folder(folder)
         if experiment is not None and experiment.name != recorded.name:
             raise ValueError(f"{folder} holds experiment {recorded.name!r}, not {experiment.name!r}")
         if budget_name is not None and budget_name != config.get("budget_name"):
