@@ -78,6 +78,9 @@ def test_paper_budget_refuses_a_dirty_checkout(tmp_path: Path, monkeypatch: pyte
     with pytest.raises(ValueError, match="uncommitted changes"):
         runner.run_experiment("fruit1", tmp_path / "refused", budget="paper", seeds=1, progress=False)
     assert not (tmp_path / "refused").exists()  # refused before anything is written
+    with pytest.raises(ValueError, match="long-budget results must come from a clean commit"):
+        runner.run_experiment("pacboy", tmp_path / "refused", budget="long", seeds=1, progress=False)
+    assert not (tmp_path / "refused").exists()
     # the smoke budget is not meant for docs/: a dirty tree is fine there
     runner.run_experiment("fruit1", tmp_path / "smoke", budget="smoke", seeds=1, progress=False)
     config = json.loads((tmp_path / "smoke" / "config.json").read_text())
@@ -178,3 +181,27 @@ def test_a_note_added_to_config_json_survives_the_next_run(tmp_path: Path) -> No
     runner.run_experiment("fruit1", out, budget="smoke", seeds=2, progress=False)
     merged = json.loads((out / "config.json").read_text())
     assert merged["recorded_after_the_run"] == "how the first runs were made" and merged["seeds"] == [0, 1]
+
+
+def test_the_long_budget_is_declared_where_the_paper_budget_is_out_of_reach(tmp_path: Path, capsys) -> None:
+    """Pac-Boy declares `long` (>= 500k steps, 3 seeds, the paper's epochs shortened); others refuse it."""
+    from baselines.bench import runner
+    from baselines.bench.cli import main
+    from baselines.bench.experiments import EXPERIMENTS
+
+    pacboy = EXPERIMENTS["pacboy"]
+    long, paper = pacboy.budget("long"), pacboy.budget("paper")
+    assert long.env_steps >= 500_000 and long.seeds >= 3
+    assert (long.train_steps, long.eval_steps, long.pretrain_steps) == (
+        paper.train_steps,
+        paper.eval_steps,
+        paper.pretrain_steps,
+    )
+    assert long.epochs < paper.epochs
+    with pytest.raises(ValueError, match="catch24 has no 'long' budget; its budgets: smoke, quick, paper"):
+        runner.run_experiment("catch24", tmp_path / "none", budget="long", progress=False)
+    assert not (tmp_path / "none").exists()
+    assert main(["run", "catch24", "--budget", "long", "--out", str(tmp_path / "none")]) == 2
+    assert "catch24 has no 'long' budget" in capsys.readouterr().err
+    assert main(["list"]) == 0
+    assert "   long: 25 epochs x (20000 train + 10000 eval) steps, 3 seeds" in capsys.readouterr().out

@@ -163,7 +163,7 @@ def _main(argv: list[str] | None) -> int:
     run.add_argument("--ray-address", default=None, help="ray.init(address=...) for --backend ray")
     run.add_argument("--no-progress", action="store_true", help="no progress bars")
     run.add_argument(
-        "--allow-dirty", action="store_true", help="run the paper budget from a checkout with uncommitted changes"
+        "--allow-dirty", action="store_true", help="run the long or paper budget from an uncommitted checkout"
     )
     run.add_argument(
         "--method",

@@ -74,7 +74,8 @@ class Experiment:
         name: the CLI name.
         reproduces: what it reproduces (figure and claim).
         methods: the curves.
-        budgets: ``smoke``, ``quick`` and ``paper``.
+        budgets: ``smoke``, ``quick`` and ``paper``; some declare ``long`` (between quick and
+            paper, for learners whose paper budget does not fit a small machine).
         kind: how to plot it: "curves" (score vs epoch), "pac_boy" (score and steps, with
             the upper bound), "sweep" (final score vs the swept parameter), "score_steps"
             (score and steps per episode, with the optimal steps when measured).
@@ -94,6 +95,12 @@ class Experiment:
     claims: tuple[str, ...] = ()
     notes: str = ""
     env: EnvSpec | None = None
+
+    def budget(self, name: str) -> Budget:
+        """The budget called ``name``; ValueError naming the experiment's budgets otherwise."""
+        if name not in self.budgets:
+            raise ValueError(f"{self.name} has no {name!r} budget; its budgets: {', '.join(self.budgets)}")
+        return self.budgets[name]
 
     def env_for(self, method: Method) -> EnvSpec | None:
         """The env ``method`` runs on: the experiment's, with the method's swept parameters."""
@@ -117,6 +124,13 @@ PACBOY_BUDGETS = {
     "quick": Budget(epochs=8, train_steps=5_000, eval_steps=5_000, seeds=3, pretrain_steps=100_000),
     "paper": Budget(epochs=100, train_steps=20_000, eval_steps=10_000, seeds=5, pretrain_steps=100_000),
 }
+
+PACBOY_LONG = Budget(epochs=25, train_steps=20_000, eval_steps=10_000, seeds=3, pretrain_steps=100_000)
+"""(decided) Pac-Boy's ``long`` budget: the paper's first 25 of 100 epochs (500k training steps), 3 seeds.
+
+The paper budget's two SB3 DQNs (2M steps per seed at about 120 steps/s) need about 46 CPU
+hours; this is the most of it a 2-core machine runs in a few sessions. Claims about the
+paper's epochs read "not tested" on it (``baselines/bench/analysis.py``)."""
 
 COMM_REWARDS = (0.0, 0.01, 0.05, 0.1, 0.5, 1.0, 2.0)
 ASIS = (1, 2, 4, 8, 16)
@@ -220,7 +234,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                 Method("dqn_clipped", "dqn_clipped", {"env": "pac_boy"}),
                 Method("dqn_scaled", "dqn_scaled", {"env": "pac_boy"}),
             ),
-            budgets=PACBOY_BUDGETS,
+            budgets={**PACBOY_BUDGETS, "long": PACBOY_LONG},
             kind="pac_boy",
             claims=(
                 "SoC converges very close to the upper bound",

@@ -120,7 +120,7 @@ class Harness:
             )
         self.method = Method(method, HARNESS, {"description": str(description), "eval_env": type(eval_env).__name__})
         self.experiment = with_methods(declared, [self.method], only=[method])
-        self.budget_name, self.budget = budget, declared.budgets[budget]
+        self.budget_name, self.budget = budget, declared.budget(budget)
         self.seed, self.eval_env = seed, eval_env
         self.out = Path(out)
         config = resolved_config(self.experiment, budget, seed + 1, "cpu", "harness")

@@ -194,7 +194,7 @@ def _seeds_present(config: dict[str, Any], rows: list[dict[str, Any]]) -> str:
     return f"{have} of {planned} seeds"
 
 
-TABLE_BUDGETS = ("smoke", "quick", "paper")
+TABLE_BUDGETS = ("smoke", "quick", "long", "paper")
 """The budget columns of :func:`results_table`, in this order; ``paper`` is always shown."""
 
 

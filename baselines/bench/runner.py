@@ -60,7 +60,10 @@ from baselines.common.checkpoint import CheckpointError
 from baselines.common.evaluation import EVAL_EPSILON
 from baselines.common.learner import Learner, run_epochs
 
-BUDGETS = ("smoke", "quick", "paper")
+BUDGETS = ("smoke", "quick", "long", "paper")
+"""Budget names, shortest first; an experiment declares ``long`` only where its paper budget is out of reach."""
+DOCS_BUDGETS = ("long", "paper")
+"""Budgets whose results are meant for ``docs/``: they refuse a checkout with uncommitted changes."""
 BACKENDS = ("local", "ray")
 DEVICES = ("cpu", "cuda")
 
@@ -303,8 +306,9 @@ def run_experiment(
     (``runs/<method>/seed_<k>/error.txt``) while the other runs go on; at the end
     :class:`RunsFailed` names the failed runs, and running again retries them.
 
-    Results at the ``paper`` budget are meant for ``docs/``: they must come from a clean
-    commit, so a checkout with uncommitted changes raises ``ValueError`` unless
+    Results at the ``long`` and ``paper`` budgets (:data:`DOCS_BUDGETS`) are meant for
+    ``docs/``: they must come from a clean commit, so a checkout with uncommitted changes
+    raises ``ValueError`` unless
     ``allow_dirty`` (recorded in config.json, and said in the report).
     """
     experiment = get_experiment(name) if isinstance(name, str) else name
@@ -317,6 +321,7 @@ def run_experiment(
             check_supported(check_learner(method.learner), experiment.env, method.name)
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {BUDGETS}, got {budget!r}")
+    experiment.budget(budget)  # ValueError if this experiment does not declare it
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if device not in DEVICES:
@@ -327,9 +332,9 @@ def run_experiment(
     out = Path(out)
     config = resolved_config(experiment, budget, seeds, device, backend)
     config["allow_dirty"] = bool(allow_dirty)
-    if budget == "paper" and str(config["git_commit"]).endswith("+dirty") and not allow_dirty:
+    if budget in DOCS_BUDGETS and str(config["git_commit"]).endswith("+dirty") and not allow_dirty:
         raise ValueError(
-            f"the checkout has uncommitted changes ({config['git_commit']}): paper-budget results must come "
+            f"the checkout has uncommitted changes ({config['git_commit']}): {budget}-budget results must come "
             "from a clean commit; commit first, or pass --allow-dirty (the report will say so)"
         )
     write_folder_config(out, config)

@@ -179,9 +179,7 @@ def folder_status(
         experiment, budget_name = recorded, config.get("budget_name")
     elif experiment is None or budget_name is None:
         raise ValueError(f"{folder} has no config.json: give the experiment and the budget (--experiment, --budget)")
-    if budget_name not in experiment.budgets:
-        raise ValueError(f"{experiment.name} has no budget {budget_name!r}; known: {sorted(experiment.budgets)}")
-    budget = experiment.budgets[budget_name]
+    budget = experiment.budget(budget_name)
     if seeds is None:
         seeds = len(config["seeds"]) if config and config.get("seeds") else budget.seeds
     if seeds < 1:
