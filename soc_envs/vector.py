@@ -48,6 +48,7 @@ from soc_envs.core.catch import NUM_ACTIONS, Canvas, CatchConfig, paint
 from soc_envs.core.pac_boy import PacBoyConfig
 from soc_envs.core.rng import BatchUniforms
 from soc_envs.envs._checks import check_seed
+from soc_envs.envs.pac_boy import resolve_aggregator
 from soc_envs.kernels import resolve_backend
 
 
@@ -471,9 +472,7 @@ class PacBoyVectorEnv(_VectorBase):
         backend: str = "auto",
         **config: Any,
     ) -> None:
-        from soc_envs.envs.pac_boy import _resolve_aggregator
-
-        super().__init__(num_envs, _resolve_aggregator(action_type, aggregator))
+        super().__init__(num_envs, resolve_aggregator(action_type, aggregator))
         max_cycles = config.pop("max_cycles", 300)
         self.config = PacBoyConfig(max_steps=max_cycles, **config)
         self.backend = resolve_backend(backend)

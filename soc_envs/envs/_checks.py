@@ -1,4 +1,4 @@
-"""Validation of actions at the adapter boundary: clear errors before any state changes."""
+"""Validation of actions and env arguments at the adapter boundary: clear errors before any state changes."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ import numbers
 
 import numpy as np
 from gymnasium import spaces
+
+from soc_envs.aggregators import ActionProduct, Aggregator
 
 
 def check_seed(seed: object) -> int | None:
@@ -28,6 +30,30 @@ def check_render_mode(render_mode: object, modes: list[str]) -> str | None:
     if render_mode not in modes:
         raise ValueError(f"render_mode must be None or one of {modes}, got {render_mode!r}")
     return render_mode
+
+
+def check_product_aggregator(aggregator: object, table: np.ndarray, who: str) -> ActionProduct:
+    """Return ``aggregator`` if it is an :class:`ActionProduct` of ``table``'s shape; None: the product over ``table``.
+
+    For envs whose agents each choose a partial action (falling fruit, fruit collection's axes).
+
+    Args:
+        aggregator: the env's ``aggregator`` argument; a name never fits (no name gives a product of that shape).
+        table: int64[A_0, A_1]: the flat action of each pair of partial actions, the default
+            product's table; its shape is the shape required.
+        who: what needs the product, as the ValueError names it (e.g. ``"falling fruit"``).
+
+    Raises:
+        TypeError: ``aggregator`` is neither None, a name nor an Aggregator.
+        ValueError: it is a name, or an aggregator other than a product of that shape.
+    """
+    if aggregator is None:
+        return ActionProduct(table.shape, table)
+    if not isinstance(aggregator, (str, Aggregator)):
+        raise TypeError(f"aggregator must be a name or an Aggregator, got {type(aggregator).__name__}")
+    if not isinstance(aggregator, ActionProduct) or aggregator.shape != table.shape:
+        raise ValueError(f"{who} needs an ActionProduct of shape {table.shape}, got {aggregator!r}")
+    return aggregator
 
 
 def check_action(who: str, space: spaces.Space, action: object) -> np.ndarray | int:

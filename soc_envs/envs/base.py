@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -10,6 +11,7 @@ from gymnasium.utils import seeding
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import BaseWrapper, parallel_to_aec, wrappers
 
+from soc_envs.core._validate import check_int
 from soc_envs.core.rng import BatchUniforms
 from soc_envs.envs import _state
 from soc_envs.envs._checks import check_action, check_joint_action, check_render_mode, check_seed
@@ -23,10 +25,11 @@ _SPACE_KINDS = ("action", "observation")
 class SoCParallelEnv(FrameRendering, ParallelEnv):
     """Base of the suite's parallel envs (one game, B = 1, on a batched core).
 
-    Subclasses set ``possible_agents`` and implement ``_core_reset``, ``_core_step``,
-    ``_rgb`` and ``_ansi``. This class owns the random streams: ``np_random`` (the
-    game's, seeded by ``reset(seed=...)`` as in PettingZoo) and a child stream for the
-    aggregator's ties and exploration, so the aggregator never shifts the game's draws.
+    Subclasses set ``possible_agents`` and ``config`` (the game's frozen config dataclass,
+    with a ``max_steps`` field) and implement ``_core_reset``, ``_core_step``, ``_rgb`` and
+    ``_ansi``. This class owns the random streams: ``np_random`` (the game's, seeded by
+    ``reset(seed=...)`` as in PettingZoo) and a child stream for the aggregator's ties and
+    exploration, so the aggregator never shifts the game's draws.
 
     **State** (for checkpoints): :meth:`state_dict` returns everything that decides the
     env's future as plain data, and :meth:`load_state_dict` puts it back in place, so a
@@ -46,6 +49,16 @@ class SoCParallelEnv(FrameRendering, ParallelEnv):
         self._aggregator_uniforms: BatchUniforms | None = None
         self._has_reset = False
         self._window = None
+
+    @property
+    def max_cycles(self) -> int | None:
+        """Truncation in steps (None: none), the config's ``max_steps``; settable, as ``parallel_api_test`` does."""
+        return self.config.max_steps
+
+    @max_cycles.setter
+    def max_cycles(self, value: int | None) -> None:
+        checked = None if value is None else check_int("max_cycles", value, minimum=1)  # named as the user named it
+        self.config = dataclasses.replace(self.config, max_steps=checked)
 
     # -- spaces ----------------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Space:
@@ -211,6 +224,39 @@ class SoCParallelEnv(FrameRendering, ParallelEnv):
 
     def _window_title(self) -> str:
         return self.metadata["name"]
+
+
+class ArrayCoreEnv(SoCParallelEnv):
+    """A :class:`SoCParallelEnv` whose core is one game state of its batched core (B = 1), ``self._state``.
+
+    The state hooks come from here: the state dict's core part is the arrays of
+    ``_state`` (:func:`soc_envs.envs._state.arrays_of`). Subclasses set ``_state = None``
+    (no game before the first reset) and implement :meth:`_reset_game` besides the other
+    hooks of :class:`SoCParallelEnv`.
+    """
+
+    _state: Any
+
+    @property
+    def state_arrays(self) -> Any:
+        """The core state (B = 1); a copy."""
+        if self._state is None:
+            raise ValueError("no state before reset()")
+        return self._state.copy()
+
+    def _reset_game(self, uniforms: BatchUniforms) -> Any:
+        """The game's state at reset under ``self.config``, drawn from ``uniforms`` (B = 1)."""
+        raise NotImplementedError
+
+    def _core_state(self) -> dict[str, Any]:
+        return _state.arrays_of(self._state)
+
+    def _core_from_state(self, core: object) -> Any:
+        # a reset from throwaway streams is the template of the arrays' fields, shapes and dtypes
+        return _state.arrays_into(self._reset_game(_state.scratch_uniforms()), core)
+
+    def _set_core(self, core: Any) -> None:
+        self._state = core
 
 
 class CheckedAEC(BaseWrapper):

@@ -134,16 +134,6 @@ class CatchEnv(SoCParallelEnv):
         n = self.config.size
         self.state_space = spaces.Box(0, 1, shape=(1, n, n), dtype=np.uint8)
 
-    @property
-    def max_cycles(self) -> int | None:
-        """Truncation in steps (None: none); settable, as ``parallel_api_test`` does."""
-        return self.config.max_steps
-
-    @max_cycles.setter
-    def max_cycles(self, value: int | None) -> None:
-        checked = None if value is None else check_int("max_cycles", value, minimum=1)
-        self.config = dataclasses.replace(self.config, max_steps=checked)
-
     def _make_observation_space(self, agent: str) -> spaces.Box:
         """high_0: uint8[1, N, N] screen; low_0: uint8[bbox * bbox + messages] box + one-hot."""
         if agent == HIGH_AGENT:

@@ -2,24 +2,24 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from gymnasium import spaces
 
 from soc_envs import render
-from soc_envs.aggregators import ActionProduct, Aggregator
+from soc_envs.aggregators import Aggregator
 from soc_envs.core import falling_fruit as ff
 from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.falling_fruit import FallingFruitConfig
+from soc_envs.core.rng import BatchUniforms
 from soc_envs.dependency import AgentSpec, Decomposition, DependencyGraph
 from soc_envs.envs import _state
-from soc_envs.envs.base import SoCParallelEnv
+from soc_envs.envs._checks import check_product_aggregator
+from soc_envs.envs.base import ArrayCoreEnv, SoCParallelEnv
 
 BODY_AGENT, ARM_AGENT = "body_0", "arm_0"
 
 
-class FallingFruitEnv(SoCParallelEnv):
+class FallingFruitEnv(ArrayCoreEnv):
     """Falling fruit with a body agent and an arm agent, B = 1 on the batched core.
 
     Args:
@@ -55,22 +55,12 @@ class FallingFruitEnv(SoCParallelEnv):
             reach=reach,
             max_steps=None if max_cycles is None else check_int("max_cycles", max_cycles, minimum=1),
         )
-        self.aggregator = _product_aggregator(aggregator)
+        self.aggregator = check_product_aggregator(aggregator, ff.FLAT_TABLE, "falling fruit")
         self.possible_agents = [BODY_AGENT, ARM_AGENT]
         self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
         self.metadata = {**self.metadata, "num_flat_actions": ff.NUM_ACTIONS, "decomposition": self.decomposition}
         self._state: ff.FallingFruitState | None = None
         self.state_space = spaces.Box(0, 1, shape=(3, self.config.height, self.config.width), dtype=np.uint8)
-
-    @property
-    def max_cycles(self) -> int | None:
-        """Truncation in steps (None: none); settable, as ``parallel_api_test`` does."""
-        return self.config.max_steps
-
-    @max_cycles.setter
-    def max_cycles(self, value: int | None) -> None:
-        checked = None if value is None else check_int("max_cycles", value, minimum=1)
-        self.config = dataclasses.replace(self.config, max_steps=checked)
 
     def _make_observation_space(self, agent: str) -> spaces.MultiDiscrete:
         """(fruit x, fruit y, body x[, basket x]); the acyclic body agent does not see the basket."""
@@ -93,20 +83,13 @@ class FallingFruitEnv(SoCParallelEnv):
             raise ValueError("state() called before reset()")
         return ff.image(self.config, self._state)[0]
 
-    @property
-    def state_arrays(self) -> ff.FallingFruitState:
-        """The core state (B = 1); a copy."""
-        if self._state is None:
-            raise ValueError("no state before reset()")
-        return self._state.copy()
-
     def _observations(self) -> dict[str, np.ndarray]:
         full = ff.full_observation(self._state)[0]
         body = full[:3].copy() if self.decomposition == "acyclic" else full.copy()
         return {BODY_AGENT: body, ARM_AGENT: full.copy()}
 
     def _core_reset(self) -> tuple[dict, dict]:
-        self._state = ff.reset(self.config, self._uniforms)
+        self._state = self._reset_game(self._uniforms)
         self.agents = list(self.possible_agents)
         return self._observations(), {a: {} for a in self.agents}
 
@@ -131,14 +114,8 @@ class FallingFruitEnv(SoCParallelEnv):
     def _state_identity(self) -> dict:
         return _state.identity(self.metadata["name"], self.config, self.aggregator, decomposition=self.decomposition)
 
-    def _core_state(self) -> dict:
-        return _state.arrays_of(self._state)
-
-    def _core_from_state(self, core: object) -> ff.FallingFruitState:
-        return _state.arrays_into(ff.reset(self.config, _state.scratch_uniforms()), core)
-
-    def _set_core(self, core: ff.FallingFruitState | None) -> None:
-        self._state = core
+    def _reset_game(self, uniforms: BatchUniforms) -> ff.FallingFruitState:
+        return ff.reset(self.config, uniforms)
 
     def _rgb(self) -> np.ndarray:
         return render.falling_fruit_rgb(self.config, self._state)
@@ -163,13 +140,3 @@ def decomposition_spec(decomposition: str) -> Decomposition:
             AgentSpec(ARM_AGENT, everything, {"basket_x", "fruit_x"}, {"arm"}),
         )
     return Decomposition(f"falling_fruit/{decomposition}", agents, drives)
-
-
-def _product_aggregator(aggregator: Aggregator | None) -> ActionProduct:
-    if aggregator is None:
-        return ActionProduct((ff.PART_ACTIONS, ff.PART_ACTIONS), ff.FLAT_TABLE)
-    if not isinstance(aggregator, (str, Aggregator)):
-        raise TypeError(f"aggregator must be a name or an Aggregator, got {type(aggregator).__name__}")
-    if not isinstance(aggregator, ActionProduct) or aggregator.shape != (ff.PART_ACTIONS, ff.PART_ACTIONS):
-        raise ValueError(f"falling fruit needs an ActionProduct of shape (3, 3), got {aggregator!r}")
-    return aggregator

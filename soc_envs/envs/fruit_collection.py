@@ -2,24 +2,24 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from gymnasium import spaces
 
 from soc_envs import render
-from soc_envs.aggregators import PREFERENCES, VOTE, ActionProduct, Aggregator, Projection, SumQ, make_aggregator
+from soc_envs.aggregators import PREFERENCES, VOTE, Aggregator, Projection, SumQ, make_aggregator
 from soc_envs.core import fruit_collection as fc
 from soc_envs.core._validate import check_choice, check_int
 from soc_envs.core.fruit_collection import FruitCollectionConfig
+from soc_envs.core.rng import BatchUniforms
 from soc_envs.dependency import FLAT, AgentSpec, Decomposition, DependencyGraph
 from soc_envs.envs import _state
-from soc_envs.envs.base import SoCParallelEnv
+from soc_envs.envs._checks import check_product_aggregator
+from soc_envs.envs.base import ArrayCoreEnv, SoCParallelEnv
 
 HORIZONTAL_AGENT, VERTICAL_AGENT = "horizontal_0", "vertical_0"
 
 
-class FruitCollectionEnv(SoCParallelEnv):
+class FruitCollectionEnv(ArrayCoreEnv):
     """Fruit collection with one agent per fruit or, for one fruit, a horizontal and a vertical agent.
 
     Args:
@@ -57,7 +57,7 @@ class FruitCollectionEnv(SoCParallelEnv):
         if self.decomposition == "axes":
             if self.config.num_fruits != 1:
                 raise ValueError(f"the axes decomposition needs num_fruits=1, got {self.config.num_fruits}")
-            self.aggregator = _axes_aggregator(aggregator)
+            self.aggregator = check_product_aggregator(aggregator, fc.AXES_TABLE, "the axes decomposition")
             self.possible_agents = [HORIZONTAL_AGENT, VERTICAL_AGENT]
         else:
             self.aggregator = _ensemble_aggregator(aggregator)
@@ -71,16 +71,6 @@ class FruitCollectionEnv(SoCParallelEnv):
         self._state: fc.FruitCollectionState | None = None
         n = self.config.size
         self.state_space = spaces.Box(0, 1, shape=(2, n, n), dtype=np.uint8)
-
-    @property
-    def max_cycles(self) -> int | None:
-        """Truncation in steps (None: none); settable, as ``parallel_api_test`` does."""
-        return self.config.max_steps
-
-    @max_cycles.setter
-    def max_cycles(self, value: int | None) -> None:
-        checked = None if value is None else check_int("max_cycles", value, minimum=1)
-        self.config = dataclasses.replace(self.config, max_steps=checked)
 
     def _make_observation_space(self, agent: str) -> spaces.MultiDiscrete:
         """per_fruit: (robot x, robot y, fruit x, fruit y); axes: (robot, fruit) coordinate on its axis."""
@@ -105,13 +95,6 @@ class FruitCollectionEnv(SoCParallelEnv):
             raise ValueError("state() called before reset()")
         return fc.image(self.config, self._state)[0]
 
-    @property
-    def state_arrays(self) -> fc.FruitCollectionState:
-        """The core state (B = 1); a copy."""
-        if self._state is None:
-            raise ValueError("no state before reset()")
-        return self._state.copy()
-
     def _observations(self, agents: list[str]) -> dict[str, np.ndarray]:
         if self.decomposition == "axes":
             local = fc.axes_observations(self._state)[0]
@@ -125,7 +108,7 @@ class FruitCollectionEnv(SoCParallelEnv):
         return [a for a, live in zip(self.possible_agents, self._state.present[0], strict=True) if live]
 
     def _core_reset(self) -> tuple[dict, dict]:
-        self._state = fc.reset(self.config, self._uniforms)
+        self._state = self._reset_game(self._uniforms)
         self.agents = self._live_agents()
         return self._observations(self.agents), {a: {} for a in self.agents}
 
@@ -165,14 +148,8 @@ class FruitCollectionEnv(SoCParallelEnv):
     def _state_identity(self) -> dict:
         return _state.identity(self.metadata["name"], self.config, self.aggregator, decomposition=self.decomposition)
 
-    def _core_state(self) -> dict:
-        return _state.arrays_of(self._state)
-
-    def _core_from_state(self, core: object) -> fc.FruitCollectionState:
-        return _state.arrays_into(fc.reset(self.config, _state.scratch_uniforms()), core)
-
-    def _set_core(self, core: fc.FruitCollectionState | None) -> None:
-        self._state = core
+    def _reset_game(self, uniforms: BatchUniforms) -> fc.FruitCollectionState:
+        return fc.reset(self.config, uniforms)
 
     def _rgb(self) -> np.ndarray:
         return render.fruit_collection_rgb(self.config, self._state)
@@ -211,13 +188,3 @@ def _ensemble_aggregator(aggregator: str | Aggregator | None) -> Aggregator:
     if agg.input_kind not in (VOTE, PREFERENCES) and not isinstance(agg, Projection):
         raise ValueError(f"{agg!r} combines partial actions; per_fruit agents each give a whole flat action")
     return agg
-
-
-def _axes_aggregator(aggregator: str | Aggregator | None) -> ActionProduct:
-    if aggregator is None:
-        return ActionProduct((fc.AXIS_ACTIONS, fc.AXIS_ACTIONS), fc.AXES_TABLE)
-    if not isinstance(aggregator, (str, Aggregator)):
-        raise TypeError(f"aggregator must be a name or an Aggregator, got {type(aggregator).__name__}")
-    if not isinstance(aggregator, ActionProduct) or aggregator.shape != (fc.AXIS_ACTIONS, fc.AXIS_ACTIONS):
-        raise ValueError(f"the axes decomposition needs an ActionProduct of shape (3, 3), got {aggregator!r}")
-    return aggregator

@@ -69,7 +69,7 @@ class PacBoyEnv(SoCParallelEnv):
     ) -> None:
         super().__init__(render_mode)
         self.obs_type = check_choice("obs_type", obs_type, OBS_TYPES)
-        self.aggregator = _resolve_aggregator(action_type, aggregator)
+        self.aggregator = resolve_aggregator(action_type, aggregator)
         self.action_type = "vote" if self.aggregator.input_kind != PREFERENCES else "q_values"
         self.config = PacBoyConfig(
             fruit_probability=fruit_probability,
@@ -317,7 +317,23 @@ class PacBoyEnv(SoCParallelEnv):
         return render.pac_boy_ansi(self._state)
 
 
-def _resolve_aggregator(action_type: str | None, aggregator: str | Aggregator | None) -> Aggregator:
+def resolve_aggregator(action_type: str | None, aggregator: str | Aggregator | None) -> Aggregator:
+    """The aggregator of a Pac-Boy env (single or vector) from its ``action_type`` and ``aggregator`` arguments.
+
+    Args:
+        action_type: ``"vote"`` (Discrete(4) flat actions), ``"q_values"`` (Box(4)
+            preferences) or None (what ``aggregator`` takes).
+        aggregator: a name, an instance, or None: :class:`MajorityVote` (:class:`SumQ`
+            for ``action_type="q_values"``).
+
+    Raises:
+        ValueError: ``action_type`` is not one of :data:`ACTION_TYPES`, ``aggregator`` is
+            an unknown name, it combines partial actions (Pac-Boy's agents each give a
+            whole flat action), or it takes votes where ``action_type`` says Q-values (or
+            the reverse).
+        TypeError: ``action_type`` is not a str, or ``aggregator`` is neither None, a name
+            nor an Aggregator.
+    """
     if action_type is not None:
         check_choice("action_type", action_type, ACTION_TYPES)
     if aggregator is None:
