@@ -67,8 +67,9 @@ Seed = int | Sequence[int | None] | None
 def _objects(num_envs: int, rows: np.ndarray, values: Any) -> np.ndarray:
     """object[B]: ``values[k]`` at ``rows[k]``, None elsewhere (Gymnasium's ``final_obs`` layout)."""
     out = np.full(num_envs, None, dtype=object)
-    for k, i in enumerate(rows.tolist()):
-        out[i] = values[k]
+    # np.fromiter makes the object array of row views in C: 3x a Python loop of item assignments
+    # (about 250 vs 770 us for 1024 Catch screens, the end of every 23rd step at B = 1024)
+    out[rows] = np.fromiter(values, dtype=object, count=len(rows))
     return out
 
 
@@ -213,7 +214,11 @@ class CatchFlatVectorEnv(_FlatVectorEnv):
         agent_rewards = np.repeat(reward[:, None], 2, axis=1)  # the flat view's split: both the flat reward
         if "final_observation" in core_infos:
             rows = np.flatnonzero(done)
-            final = core_infos["final_observation"]["high_0"][rows]
+            final = core_infos["final_observation"]["high_0"]
+            if len(rows) < self.num_envs or not self._core.copy:
+                # the rows of the games that ended; with copy=False a copy, since the core reuses
+                # its buffer (with copy=True and every game ended, the step's fresh array is handed out)
+                final = final[rows]
             infos = self._infos(
                 done, {}, {"agent_rewards": agent_rewards}, final, {"agent_rewards": agent_rewards[rows]}
             )
