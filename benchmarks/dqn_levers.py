@@ -25,6 +25,14 @@ Levers (each a context manager that puts the learner back as it was):
 - ``preallocated_act``: the greedy action from a preallocated input tensor filled with
   ``copy_`` under ``inference_mode`` (no new tensor per call; same bits).
 
+**SB3's DQN-clipped on Pac-Boy** (``--sb3``; learning frequency 1, the paper's Pac-Boy
+column, epsilon at its final 0.1, learning started after 1000 steps): train steps/s of
+SB3's own loop under the settings SB3 allows without changing its algorithm: 2 torch
+threads instead of 1, ``flush_denormal``, ``no_onednn``. (``optimize_memory_usage`` is not
+among them: SB3 refuses it with ``handle_timeout_termination``, and without that a
+truncated Pac-Boy episode, at 300 steps, would be learned as a termination: another
+algorithm.)
+
 Then a breakdown of one training step of the current code (``profile``): the mean time of
 ``act``, ``env.step``, ``observe`` without the update, and the update per step (one in
 ``train_freq``), from the same number of steps, so a target not met can be explained.
@@ -33,7 +41,7 @@ Each number: the median over ``--repeats`` of a fixed number of calls, wall cloc
 (``time.perf_counter``), one torch thread. Run it on a quiet machine; the ratios are the
 result, the absolute numbers depend on the CPU model (recorded)::
 
-    python benchmarks/dqn_levers.py --json docs/results/dqn_levers.json   # ~3-5 min
+    python benchmarks/dqn_levers.py --sb3 --json docs/results/dqn_levers.json   # ~4-6 min
     python benchmarks/dqn_levers.py --quick                                # smoke, seconds
 """
 
@@ -171,6 +179,25 @@ LEVERS: dict[str, Callable[[FlatDQNCatch], Any]] = {
 }
 
 
+@contextmanager
+def _two_threads(learner: Any) -> Iterator[None]:
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
+SB3_LEVERS: dict[str, Callable[[Any], Any]] = {
+    "two_threads": _two_threads,
+    "flush_denormal": _flush_denormal,
+    "no_onednn": _no_onednn,
+}
+SB3_STEADY = {"epsilon_initial": 0.1, "epsilon_final": 0.1, "epsilon_anneal_steps": 1, "learning_starts": 1_000}
+"""SB3 DQN-clipped on Pac-Boy at its steady state (the paper's final epsilon 0.1)."""
+
+
 # -- measurement -------------------------------------------------------------------------------
 def steady_learner(size: int, seed: int = 0) -> FlatDQNCatch:
     """``flat_dqn`` on Catch ``size`` at the steady state, past its learning start."""
@@ -222,6 +249,24 @@ def _nothing() -> Iterator[None]:
     yield
 
 
+def measure_sb3(repeats: int, train_steps: int) -> list[dict[str, Any]]:
+    """SB3 DQN-clipped on Pac-Boy: median train steps/s with each of :data:`SB3_LEVERS` off and on."""
+    from baselines.sb3.dqn import SB3DQNLearner
+
+    learner = SB3DQNLearner("dqn_clipped", env="pac_boy", seed=0, **SB3_STEADY)
+    learner.train(SB3_STEADY["learning_starts"] + 200)
+    rows = []
+    for name, lever in SB3_LEVERS.items():
+        rates: dict[bool, list[float]] = {False: [], True: []}
+        for _ in range(repeats):
+            for on in (False, True):
+                with lever(learner) if on else _nothing():
+                    rates[on].append(train_steps / _timed(lambda: learner.train(train_steps), 1))
+        off, on = statistics.median(rates[False]), statistics.median(rates[True])
+        rows.append({"lever": name, "train": {"off_steps_per_s": off, "on_steps_per_s": on, "speedup": on / off}})
+    return rows
+
+
 def profile_step(learner: FlatDQNCatch, steps: int) -> dict[str, float]:
     """Mean us per env step of each part of ``FlatDQNCatch.train``'s loop (the current code)."""
     env, agent, rng, gamma = learner.env, learner.agent, learner.explore_rngs["flat"], learner.config.gamma
@@ -254,11 +299,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train-steps", type=int, default=800, help="env steps per train() timing")
     parser.add_argument("--calls", type=int, default=40, help="updates per update timing (acts: 5x)")
     parser.add_argument("--profile-steps", type=int, default=2000)
+    parser.add_argument("--sb3", action="store_true", help="also SB3's DQN-clipped on Pac-Boy (about a minute)")
+    parser.add_argument("--sb3-steps", type=int, default=200, help="env steps per SB3 train() timing")
     parser.add_argument("--quick", action="store_true", help="a smoke run: tiny counts, Catch 24 only")
     parser.add_argument("--json", default=None, help="write the results here")
     args = parser.parse_args(argv)
     if args.quick:
         args.sizes, args.repeats, args.train_steps, args.calls, args.profile_steps = "24", 1, 50, 2, 50
+        args.sb3_steps = 20
     levers = list(LEVERS) if args.only is None else [name.strip() for name in args.only.split(",")]
     unknown = sorted(set(levers) - set(LEVERS))
     if unknown:
@@ -279,6 +327,14 @@ def main(argv: list[str] | None = None) -> int:
                 f"  {row['lever']:17s} train x{row['train']['speedup']:.2f}  update x{row['update']['speedup']:.2f} "
                 f"({row['update']['off_ms']:.2f} -> {row['update']['on_ms']:.2f} ms)  act x{row['act']['speedup']:.2f} "
                 f"({row['act']['off_us']:.0f} -> {row['act']['on_us']:.0f} us)"
+            )
+    if args.sb3:
+        report["sb3_pac_boy_dqn_clipped"] = measure_sb3(args.repeats, args.sb3_steps)
+        for row in report["sb3_pac_boy_dqn_clipped"]:
+            train = row["train"]
+            print(
+                f"SB3 DQN-clipped, Pac-Boy: {row['lever']:15s} {train['off_steps_per_s']:.0f} -> "
+                f"{train['on_steps_per_s']:.0f} steps/s (x{train['speedup']:.2f})"
             )
     if args.json:
         with open(args.json, "w") as handle:

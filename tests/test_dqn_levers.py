@@ -51,3 +51,12 @@ def test_every_lever_puts_the_learner_back() -> None:
     assert dqn_levers.check_numpy_forward(learner) <= 1e-5
     parts = dqn_levers.profile_step(learner, 8)
     assert set(parts) == {"act", "env_step", "observe_store", "updates"} and all(v >= 0 for v in parts.values())
+
+
+def test_the_sb3_levers_put_torch_back() -> None:
+    threads = torch.get_num_threads()
+    for name, lever in dqn_levers.SB3_LEVERS.items():
+        with lever(None):
+            pass
+        assert torch.get_num_threads() == threads, name
+        assert torch.backends.mkldnn.enabled, name
