@@ -66,3 +66,26 @@ def test_two_folders_of_one_experiment_and_budget_are_refused(smoke_folder: Path
     twin = _as_budget(smoke_folder, tmp_path / "twin", "smoke")
     with pytest.raises(ValueError, match="two folders hold fruit1 at the smoke budget"):
         results_table([smoke_folder, twin])
+
+
+def _record(folder: Path, method: str, seed: int, cpus: list[str]) -> None:
+    run = folder / "runs" / method / f"seed_{seed}"
+    run.mkdir(parents=True)
+    segments = [{"git_commit": "abcdef0123", "machine": {"cpu": cpu, "cores": 2}} for cpu in cpus]
+    (run / "run.json").write_text(json.dumps({"segments": segments}))
+    (run / "done").write_text("")
+
+
+def test_the_report_says_which_machine_made_which_run(tmp_path: Path) -> None:
+    from baselines.bench.report import run_machines
+
+    _record(tmp_path, "soc", 0, ["AMD EPYC"])
+    _record(tmp_path, "flat", 0, ["AMD EPYC"])
+    assert run_machines(tmp_path) == "AMD EPYC, 2 cores (2 runs)"  # one machine: no list needed
+    _record(tmp_path, "soc", 1, ["AMD EPYC", "Intel Xeon"])  # resumed on another machine
+    _record(tmp_path, "flat", 1, ["Intel Xeon"])
+    assert run_machines(tmp_path) == (
+        "AMD EPYC, 2 cores (2 runs: flat/seed_0, soc/seed_0); "
+        "Intel Xeon, 2 cores (1 run: flat/seed_1); "
+        "AMD EPYC, 2 cores then Intel Xeon, 2 cores (1 run: soc/seed_1)"
+    )

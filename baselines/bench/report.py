@@ -38,7 +38,30 @@ def run_commits(folder: Path) -> str:
     Raises:
         ValueError: a ``run.json`` is unreadable.
     """
-    made: dict[str, int] = {}
+    return _runs_by(folder, lambda segment: str(segment.get("git_commit"))[:7], name_runs=False)
+
+
+def run_machines(folder: Path) -> str:
+    """Which machines (CPU model, cores) made the folder's runs, from each run's ``run.json``.
+
+    torch's float kernels differ between CPU models, so runs from two machines are samples
+    of one protocol, not copies: with more than one machine each group names its runs, e.g.
+    ``"AMD EPYC, 2 cores (17 runs: ...); Intel Xeon, 2 cores (3 runs: flat/seed_4, ...)"``.
+
+    Raises:
+        ValueError: a ``run.json`` is unreadable.
+    """
+    return _runs_by(folder, _machine_of, name_runs=True)
+
+
+def _machine_of(segment: dict[str, Any]) -> str:
+    machine = segment.get("machine") or {}
+    return f"{machine.get('cpu', 'unknown CPU')}, {machine.get('cores', '?')} cores"
+
+
+def _runs_by(folder: Path, describe: Any, name_runs: bool) -> str:
+    """The finished runs of ``folder`` grouped by ``describe(segment)`` of their segments ("A then B")."""
+    made: dict[str, list[str]] = {}
     unrecorded = 0
     for run in sorted((folder / "runs").glob("*/seed_*")):
         if not (run / DONE_FILE).exists():
@@ -47,10 +70,13 @@ def run_commits(folder: Path) -> str:
         if record is None or not record["segments"]:
             unrecorded += 1
             continue
-        commits = dict.fromkeys(str(seg.get("git_commit"))[:7] for seg in record["segments"])
-        key = " then ".join(commits)
-        made[key] = made.get(key, 0) + 1
-    parts = [f"{key} ({n} run{'s' if n != 1 else ''})" for key, n in made.items()]
+        key = " then ".join(dict.fromkeys(describe(segment) for segment in record["segments"]))
+        made.setdefault(key, []).append(f"{run.parent.name}/{run.name}")
+    named = name_runs and len(made) + bool(unrecorded) > 1
+    parts = [
+        f"{key} ({len(runs)} run{'s' if len(runs) != 1 else ''}" + (f": {', '.join(runs)})" if named else ")")
+        for key, runs in made.items()
+    ]
     if unrecorded:
         parts.append(f"{unrecorded} run{'s' if unrecorded != 1 else ''} from before per-run records (see config.json)")
     return "; ".join(parts) or "no finished run"
@@ -142,6 +168,7 @@ def write_report(experiment: Experiment, rows: list[dict[str, Any]], folder: Pat
         f"- versions: {json.dumps(config.get('versions', {}))}",
         f"- git commit: {config.get('git_commit')} ({_provenance(config)}), the latest run command's",
         f"- runs made at: {run_commits(folder)}",
+        f"- runs made on: {run_machines(folder)}",
         "",
         "## Scores",
         "",
