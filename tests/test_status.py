@@ -157,3 +157,11 @@ def test_status_of_a_real_run_and_the_command_line(
 
     assert main(["status", str(tmp_path / "nothing")]) == 2
     assert "no config.json" in capsys.readouterr().err
+
+
+def test_the_recorded_seeds_are_the_pairs_even_when_they_skip_some(tmp_path: Path) -> None:
+    folder = tmp_path / "harness-like"
+    folder.mkdir()
+    (folder / "config.json").write_text(json.dumps({"experiment": EXPERIMENT, "budget_name": "paper", "seeds": [3]}))
+    assert {p.seed for p in folder_status(folder).pairs} == {3}
+    assert {p.seed for p in folder_status(folder, seeds=2).pairs} == {0, 1}

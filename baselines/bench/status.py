@@ -161,8 +161,8 @@ def folder_status(
     """The state of every (method, seed) pair of ``folder`` and the estimate of each.
 
     ``experiment`` and ``budget_name`` default to the folder's ``config.json``; a folder
-    without one (nothing run yet) needs both. ``seeds`` defaults to the seeds the config
-    records, else the budget's.
+    without one (nothing run yet) needs both. ``seeds`` (a count: seeds 0 .. seeds - 1)
+    defaults to the seeds the config records, else the budget's.
 
     Raises:
         ValueError: no config.json and no experiment / budget given; the given ones differ from
@@ -180,21 +180,20 @@ def folder_status(
     elif experiment is None or budget_name is None:
         raise ValueError(f"{folder} has no config.json: give the experiment and the budget (--experiment, --budget)")
     budget = experiment.budget(budget_name)
-    if seeds is None:
-        seeds = len(config["seeds"]) if config and config.get("seeds") else budget.seeds
-    if seeds < 1:
+    if seeds is not None and seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
+    # the recorded seeds may skip some (a harness run records only its own seed)
+    recorded_seeds = [int(s) for s in config["seeds"]] if config and config.get("seeds") else None
+    seed_list = list(range(seeds)) if seeds is not None else recorded_seeds or list(range(budget.seeds))
     rates, cpu = read_rates(rates_path) if rates_path is not None else ({}, None)
 
-    runs = {
-        (m.name, s): _run_state(results.run_dir(folder, m.name, s)) for s in range(seeds) for m in experiment.methods
-    }
+    runs = {(m.name, s): _run_state(results.run_dir(folder, m.name, s)) for s in seed_list for m in experiment.methods}
     per_epoch = {
         m.name: _per_epoch(m.name, runs, rates.get((experiment.name, m.name)), budget) for m in experiment.methods
     }
     pairs = tuple(
         PairStatus(m.name, s, *runs[m.name, s][:3], budget.epochs, *per_epoch[m.name])
-        for s in range(seeds)
+        for s in seed_list
         for m in experiment.methods
     )
     return FolderStatus(folder, experiment.name, budget_name, budget, pairs, cpu)
