@@ -73,8 +73,8 @@ class NumpyGreedy:
     """``agent.greedy`` through numpy: ``obs[1, 1, N, N]`` -> ``int64[1]``, reading the network's live weights.
 
     The arrays are views of the torch parameters (``Tensor.numpy()`` shares memory), so
-    the in-place RMSprop steps are seen without copying; only conv2's weight is re-laid out
-    per call (``[32, 16, k, k]`` -> ``[32, k, k, 16]`` to match the patch order).
+    the in-place RMSprop steps are seen without copying; the patches are laid out in torch's
+    weight order, so no weight is copied either.
     """
 
     def __init__(self, network: PaperQNetwork, size: int) -> None:
@@ -96,11 +96,11 @@ class NumpyGreedy:
         side1 = patches.shape[0]
         h1 = patches.reshape(side1 * side1, -1) @ self.w1.reshape(len(self.b1), -1).T + self.b1
         np.maximum(h1, 0, out=h1)
+        # windows over the two spatial axes come out [o, o, 16, k, k]: torch's (in, kh, kw) weight order
         windows = sliding_window_view(h1.reshape(side1, side1, -1), (self.k2, self.k2), axis=(0, 1))
-        windows = windows[:: self.s2, :: self.s2].transpose(0, 1, 3, 4, 2)  # [o, o, k, k, 16]
+        windows = windows[:: self.s2, :: self.s2]
         side2 = windows.shape[0]
-        w2 = self.w2.transpose(0, 2, 3, 1).reshape(len(self.b2), -1)
-        h2 = windows.reshape(side2 * side2, -1) @ w2.T + self.b2  # [o*o, 32]
+        h2 = windows.reshape(side2 * side2, -1) @ self.w2.reshape(len(self.b2), -1).T + self.b2  # [o*o, 32]
         np.maximum(h2, 0, out=h2)
         h3 = self.wd @ h2.T.reshape(-1) + self.bd  # torch flattens channel-major
         np.maximum(h3, 0, out=h3)
