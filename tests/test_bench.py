@@ -46,7 +46,7 @@ def test_list_names_every_experiment_with_its_cost():
     out = bench("list").stdout
     for name in EXPERIMENTS:
         assert name in out
-    assert out.count("training steps") == 3 * len(EXPERIMENTS)
+    assert out.count("training steps") == sum(len(e.budgets) for e in EXPERIMENTS.values())  # a line per budget
 
 
 @pytest.mark.parametrize("name", sorted(EXPERIMENTS))
