@@ -128,6 +128,11 @@ def read_run_config(folder: Path) -> dict[str, Any] | None:
     return config
 
 
+def checkpoint_path(run: Path, epochs_done: int) -> Path:
+    """Where a run folder keeps the learner saved after ``epochs_done`` epochs (the runner keeps the last two)."""
+    return run / f"checkpoint_{epochs_done}.ckpt"
+
+
 def run_dir(out: Path, method: str, seed: int) -> Path:
     """Where the (method, seed) pair keeps its rows and checkpoints."""
     safe = "".join(ch if ch.isalnum() or ch in "._=-" else "_" for ch in method)

@@ -103,10 +103,6 @@ class RunsFailed(RuntimeError):
         )
 
 
-def _checkpoint(folder: Path, epochs_done: int) -> Path:
-    return folder / f"checkpoint_{epochs_done}.ckpt"
-
-
 def _resume(folder: Path, learner: str, done: int) -> tuple[Learner | None, int]:
     """The learner of the newest readable checkpoint among the last two, and its epoch count.
 
@@ -115,7 +111,7 @@ def _resume(folder: Path, learner: str, done: int) -> tuple[Learner | None, int]
     """
     label = folder.relative_to(folder.parent.parent)
     for epochs in (done, done - 1):
-        path = _checkpoint(folder, epochs)
+        path = results.checkpoint_path(folder, epochs)
         if epochs < 1 or not path.exists():
             continue
         try:
@@ -157,10 +153,10 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
     for record in run_epochs(learner, budget.epochs - done, budget.train_steps, budget.eval_steps, first_epoch=done):
         row = {"experiment": pair.experiment, "method": pair.method, "seed": pair.seed, **record.as_row()}
         row.update(method.params)
-        learner.save(_checkpoint(folder, record.epoch + 1))
+        learner.save(results.checkpoint_path(folder, record.epoch + 1))
         rows.append(row)
         results.write_csv_atomic(rows_path, rows)
-        _checkpoint(folder, record.epoch - 1).unlink(missing_ok=True)  # keep the last two
+        results.checkpoint_path(folder, record.epoch - 1).unlink(missing_ok=True)  # keep the last two
         results.merge_results(out)
         if bar is not None:
             bar.update(1)

@@ -143,7 +143,7 @@ def _run_state(folder: Path) -> tuple[str, int, int, list[float]]:
     if (folder / results.DONE_FILE).exists():
         return "done", done, done, walls
     # the runner resumes from checkpoint_<done>, else checkpoint_<done - 1> (runner._resume)
-    resume = next((n for n in (done, done - 1) if n >= 1 and (folder / f"checkpoint_{n}.ckpt").exists()), 0)
+    resume = next((n for n in (done, done - 1) if n >= 1 and results.checkpoint_path(folder, n).exists()), 0)
     if (folder / results.ERROR_FILE).exists():
         return "failed", done, resume, walls
     if done == 0:
