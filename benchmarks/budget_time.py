@@ -106,9 +106,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.train < 1 or args.eval < 1 or args.jobs < 1:
         parser.error("--train, --eval and --jobs must be >= 1")
-    import torch
+    from baselines.common.threads import use_one_thread
 
-    torch.set_num_threads(1)
+    use_one_thread()
     selected = [e for e in EXPERIMENTS.values() if args.only is None or re.search(args.only, e.name)]
     if not selected:
         parser.error(f"no experiment matches {args.only!r}")

@@ -12,18 +12,17 @@ round-robin (off, on, off, on, ...) so that drift on the machine hits both alike
   backward, RMSprop step);
 - ``act``: us per ``agent.greedy(obs[None])`` (one observation, the acting path).
 
-Levers (each a context manager that puts the learner back as it was):
+Levers (each a context manager that puts the learner back as it was). Two levers of the
+first measurement (commit 5cc5992) are now the learner's own code (acting in numpy,
+denormals flushed in the update: :mod:`baselines.dqn.numpy_forward`,
+:mod:`baselines.dqn.denormals`), so their levers are the old code, measured against the
+new; a speed-up below 1 is the adopted path being faster:
 
-- ``flush_denormal``: ``torch.set_flush_denormal(True)`` (denormal square averages make
-  RMSprop's ``sqrt`` slow; other float bits once a value would be denormal);
+- ``torch_act``: the greedy action through torch (the old path, ``inference_mode``);
+- ``keep_denormals``: the update without flushing denormals (the old path);
 - ``no_onednn``: ``torch.backends.mkldnn.flags(enabled=False)``: torch's native
   im2col + GEMM convolution instead of oneDNN's (other summation order);
-- ``channels_last``: both networks in ``torch.channels_last`` memory format;
-- ``numpy_act``: the greedy action through a numpy forward pass that reads the online
-  network's live weights (views of the torch tensors, no copy), checked against torch
-  before timing (Q-values to 1e-5; other summation order, so other bits);
-- ``preallocated_act``: the greedy action from a preallocated input tensor filled with
-  ``copy_`` under ``inference_mode`` (no new tensor per call; same bits).
+- ``channels_last``: both networks in ``torch.channels_last`` memory format.
 
 **SB3's DQN-clipped on Pac-Boy** (``--sb3``; learning frequency 1, the paper's Pac-Boy
 column, epsilon at its final 0.1, learning started after 1000 steps): train steps/s of
@@ -55,84 +54,36 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
-import numpy as np
 import torch
-from numpy.lib.stride_tricks import sliding_window_view
 
 from baselines.bench.machine import machine, versions
+from baselines.common.threads import use_one_thread
 from baselines.dqn.agent import DQNConfig, Transition
 from baselines.dqn.catch import FlatDQNCatch
-from baselines.dqn.networks import PaperQNetwork
 
 STEADY = {"epsilon_initial": 0.01, "epsilon_final": 0.01, "epsilon_anneal_steps": 0, "learning_starts": 1_000}
 """Final exploration from the first step and an early learning start: the costly steady state."""
 
 
-# -- the numpy forward pass ----------------------------------------------------------------------
-class NumpyGreedy:
-    """``agent.greedy`` through numpy: ``obs[1, 1, N, N]`` -> ``int64[1]``, reading the network's live weights.
-
-    The arrays are views of the torch parameters (``Tensor.numpy()`` shares memory), so
-    the in-place RMSprop steps are seen without copying; the patches are laid out in torch's
-    weight order, so no weight is copied either.
-    """
-
-    def __init__(self, network: PaperQNetwork, size: int) -> None:
-        conv1, conv2 = network.trunk.convs[0], network.trunk.convs[2]
-        self.k1, self.s1, self.p1 = conv1.kernel_size[0], conv1.stride[0], conv1.padding[0]
-        self.k2, self.s2 = conv2.kernel_size[0], conv2.stride[0]
-        if conv2.padding[0] != 0:
-            raise ValueError("NumpyGreedy assumes an unpadded conv2 (every Catch net has one)")
-        weight = [p.detach().numpy() for p in network.parameters()]
-        self.w1, self.b1, self.w2, self.b2, self.wd, self.bd, self.wh, self.bh = weight
-        self.size = size
-        self.padded = np.zeros((size + 2 * self.p1,) * 2, np.float32)
-
-    def q_values(self, obs: np.ndarray) -> np.ndarray:
-        """``float32[num_actions]`` for one observation ``[1, 1, N, N]``."""
-        p, n = self.p1, self.size
-        self.padded[p : p + n, p : p + n] = obs[0, 0]
-        patches = sliding_window_view(self.padded, (self.k1, self.k1))[:: self.s1, :: self.s1]
-        side1 = patches.shape[0]
-        h1 = patches.reshape(side1 * side1, -1) @ self.w1.reshape(len(self.b1), -1).T + self.b1
-        np.maximum(h1, 0, out=h1)
-        # windows over the two spatial axes come out [o, o, 16, k, k]: torch's (in, kh, kw) weight order
-        windows = sliding_window_view(h1.reshape(side1, side1, -1), (self.k2, self.k2), axis=(0, 1))
-        windows = windows[:: self.s2, :: self.s2]
-        side2 = windows.shape[0]
-        h2 = windows.reshape(side2 * side2, -1) @ self.w2.reshape(len(self.b2), -1).T + self.b2  # [o*o, 32]
-        np.maximum(h2, 0, out=h2)
-        h3 = self.wd @ h2.T.reshape(-1) + self.bd  # torch flattens channel-major
-        np.maximum(h3, 0, out=h3)
-        return self.wh @ h3 + self.bh
-
-    def __call__(self, obs_batch: np.ndarray) -> np.ndarray:
-        """``int64[B]``: the first argmax of each observation's Q-values, as ``DQNAgent.greedy``."""
-        return np.array([np.argmax(self.q_values(obs_batch[i : i + 1])) for i in range(len(obs_batch))], np.int64)
-
-
-class PreallocatedGreedy:
-    """``agent.greedy`` from one preallocated uint8 input tensor (``copy_`` per call, same bits)."""
-
-    def __init__(self, network: torch.nn.Module, obs_shape: tuple[int, ...]) -> None:
-        self.network = network
-        self.input = torch.zeros((1, *obs_shape), dtype=torch.uint8)
-
-    def __call__(self, obs_batch: np.ndarray) -> np.ndarray:
-        """``int64[1]``: the greedy action for ``obs[1, ...]``."""
-        with torch.inference_mode():
-            self.input.copy_(torch.from_numpy(obs_batch))
-            return self.network(self.input).argmax(dim=1).numpy()
-
-
 # -- levers ------------------------------------------------------------------------------------
 @contextmanager
-def _flush_denormal(learner: FlatDQNCatch) -> Iterator[None]:
-    torch.set_flush_denormal(True)
+def _torch_act(learner: FlatDQNCatch) -> Iterator[None]:
+    agent = learner.agent
+    numpy_q, agent._numpy_q = agent._numpy_q, None  # DQNAgent.greedy falls back to torch
     try:
         yield
     finally:
-        torch.set_flush_denormal(False)
+        agent._numpy_q = numpy_q
+
+
+@contextmanager
+def _keep_denormals(learner: FlatDQNCatch) -> Iterator[None]:
+    agent = learner.agent
+    agent.update = agent._update  # an instance attribute shadows the method: no flushing
+    try:
+        yield
+    finally:
+        del agent.update
 
 
 @contextmanager
@@ -153,29 +104,11 @@ def _channels_last(learner: FlatDQNCatch) -> Iterator[None]:
         agent.target.to(memory_format=torch.contiguous_format)
 
 
-@contextmanager
-def _replace_greedy(learner: FlatDQNCatch, greedy: Callable[[np.ndarray], np.ndarray]) -> Iterator[None]:
-    learner.agent.greedy = greedy  # an instance attribute shadows the method
-    try:
-        yield
-    finally:
-        del learner.agent.greedy
-
-
-def _numpy_act(learner: FlatDQNCatch) -> Any:
-    return _replace_greedy(learner, NumpyGreedy(learner.agent.online, learner.catch.size))
-
-
-def _preallocated_act(learner: FlatDQNCatch) -> Any:
-    return _replace_greedy(learner, PreallocatedGreedy(learner.agent.online, learner.env.observation_space.shape))
-
-
 LEVERS: dict[str, Callable[[FlatDQNCatch], Any]] = {
-    "flush_denormal": _flush_denormal,
+    "torch_act": _torch_act,
+    "keep_denormals": _keep_denormals,
     "no_onednn": _no_onednn,
     "channels_last": _channels_last,
-    "numpy_act": _numpy_act,
-    "preallocated_act": _preallocated_act,
 }
 
 
@@ -187,6 +120,15 @@ def _two_threads(learner: Any) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(threads)
+
+
+@contextmanager
+def _flush_denormal(learner: Any) -> Iterator[None]:
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
 
 
 SB3_LEVERS: dict[str, Callable[[Any], Any]] = {
@@ -204,19 +146,6 @@ def steady_learner(size: int, seed: int = 0) -> FlatDQNCatch:
     learner = FlatDQNCatch(seed=seed, size=size, config=DQNConfig(**STEADY))
     learner.train(STEADY["learning_starts"] + 500)
     return learner
-
-
-def check_numpy_forward(learner: FlatDQNCatch, samples: int = 32) -> float:
-    """The largest |Q_numpy - Q_torch| over replayed observations; ValueError above 1e-5."""
-    forward = NumpyGreedy(learner.agent.online, learner.catch.size)
-    obs = learner.agent.buffer.obs[:samples]
-    with torch.inference_mode():
-        expected = learner.agent.online(torch.from_numpy(obs)).numpy()
-    got = np.stack([forward.q_values(obs[i : i + 1]) for i in range(len(obs))])
-    error = float(np.abs(got - expected).max())
-    if error > 1e-5:
-        raise ValueError(f"the numpy forward differs from torch by {error:.2e}")
-    return error
 
 
 def _timed(call: Callable[[], Any], count: int) -> float:
@@ -311,11 +240,11 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(levers) - set(LEVERS))
     if unknown:
         parser.error(f"unknown lever(s) {unknown}; known: {sorted(LEVERS)}")
-    torch.set_num_threads(1)
+    use_one_thread()
     report: dict[str, Any] = {"machine": machine(), "versions": versions(), "torch_threads": 1, "results": []}
     for size in (int(s) for s in args.sizes.split(",")):
         learner = steady_learner(size)
-        case: dict[str, Any] = {"size": size, "numpy_forward_max_error": check_numpy_forward(learner)}
+        case: dict[str, Any] = {"size": size}
         case["profile_us_per_step"] = profile_step(learner, args.profile_steps)
         case["levers"] = [measure_lever(learner, name, args.repeats, args.train_steps, args.calls) for name in levers]
         report["results"].append(case)

@@ -59,6 +59,7 @@ from baselines.bench.registry import (
 from baselines.common.checkpoint import CheckpointError
 from baselines.common.evaluation import EVAL_EPSILON
 from baselines.common.learner import Learner, run_epochs
+from baselines.common.threads import use_one_thread
 
 BUDGETS = ("smoke", "quick", "long", "paper")
 """Budget names, shortest first; an experiment declares ``long`` only where its paper budget is out of reach."""
@@ -140,9 +141,7 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
         return rows
     (folder / results.ERROR_FILE).unlink(missing_ok=True)  # a retry: the old error is stale
     if takes_device(method.learner):
-        import torch
-
-        torch.set_num_threads(1)  # faster than 2 for these small nets on a 2-core machine
+        use_one_thread()  # faster than 2 for these small nets on a 2-core machine
     learner, done = _resume(folder, method.learner, len(rows))
     rows = rows[:done]
     segments = open_segment(folder, done)

@@ -240,9 +240,9 @@ def _dqn_config(quick: bool, train_freq: int) -> Any:
 
 
 def _sb3(config: Any, size: int) -> Timed:
-    import torch
+    from baselines.common.threads import use_one_thread
 
-    torch.set_num_threads(1)
+    use_one_thread()
     model = speed_refs.make_sb3_dqn(config, size, seed=0)
     model.learn(config.learning_starts + 8)
 
@@ -254,9 +254,9 @@ def _sb3(config: Any, size: int) -> Timed:
 
 
 def _ours_dqn(kind: str, config: Any, size: int, num_seeds: int = 1) -> Timed:
-    import torch
+    from baselines.common.threads import use_one_thread
 
-    torch.set_num_threads(1)
+    use_one_thread()
     if kind == "flat_dqn":
         from baselines.dqn.catch import FlatDQNCatch
 

@@ -35,6 +35,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from baselines.common.exploration import LinearSchedule
+from baselines.dqn.denormals import flushed_denormals
+from baselines.dqn.numpy_forward import numpy_q_function
 from baselines.dqn.paper_table import CATCH, PaperDQNSettings
 
 
@@ -254,13 +256,22 @@ class DQNAgent:
         default, so the transitions observed; see :meth:`observe`)."""
         self.updates = 0
         """Gradient steps taken so far."""
+        self._numpy_q = numpy_q_function(self.online)
+        """The online network's forward pass in numpy (None: acting goes through torch)."""
 
     def training_epsilon(self) -> float:
         """Epsilon of the agent's schedule at its current clock (:attr:`steps`)."""
         return self.epsilon(self.steps)
 
     def greedy(self, obs_batch: np.ndarray) -> np.ndarray:
-        """``int64[B]``: argmax of the online network's Q-values (the first on ties) for ``obs[B, ...]``."""
+        """``int64[B]``: argmax of the online network's Q-values (the first on ties) for ``obs[B, ...]``.
+
+        The paper's networks on the CPU are evaluated in numpy
+        (:mod:`baselines.dqn.numpy_forward`: a batch-1 act costs a fraction of torch's
+        per-call overhead); any other network, or one on a GPU, goes through torch.
+        """
+        if self._numpy_q is not None:
+            return self._numpy_q(obs_batch).argmax(axis=1)
         with torch.inference_mode():
             q = self.online(torch.as_tensor(obs_batch, device=self.device))
         return q.argmax(dim=1).cpu().numpy()
@@ -321,8 +332,14 @@ class DQNAgent:
         """One gradient step on a minibatch; returns the loss.
 
         The Huber loss between ``Q(s, a)`` and ``r + discount * max_a' Q_target(s', a')``
-        (vanilla DQN: the target network both selects and evaluates).
+        (vanilla DQN: the target network both selects and evaluates). Denormals are flushed
+        to zero for the step (:mod:`baselines.dqn.denormals`: RMSprop's square averages reach
+        them, and the CPU computes them slowly).
         """
+        with flushed_denormals():
+            return self._update()
+
+    def _update(self) -> float:
         batch = self.buffer.sample(self.config.batch_size, self.replay_rng)
         dev = self.device
         obs = torch.from_numpy(batch["obs"]).to(dev)

@@ -85,6 +85,7 @@ class PaperConvTrunk(nn.Module):
         with torch.no_grad():
             flat = self.convs(torch.zeros(1, *obs_shape)).shape[1]
         self.dense = nn.Sequential(nn.Linear(flat, features), nn.ReLU())
+        self.obs_shape = tuple(obs_shape)
         self.flat_size = flat
         self.features = features
 
