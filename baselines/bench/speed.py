@@ -25,8 +25,10 @@ Cases (see ``docs/speed.md`` for the table and what each target means):
   random without learning;
 - ``dqn_*``: our DQN against SB3's DQN (same network, hyper-parameters and env; epsilon
   fixed at 0.01 for both so that nearly every step runs the network) after
-  ``learning_starts``, at learning frequency 4 and 1; and ``flat_dqn_seeds`` at S = 5
-  against S = 1 (env steps of all seeds together).
+  ``learning_starts``, at learning frequency 4 and 1 (and on Catch 84 at 4); ``soc_dqn``
+  against ``flat_dqn`` with the same settings; a greedy act through numpy against the same
+  network through torch (acts per second: 1e6 / rate is the act's us); and
+  ``flat_dqn_seeds`` at S = 5 against S = 1 (env steps of all seeds together).
 """
 
 from __future__ import annotations
@@ -274,6 +276,60 @@ def _ours_dqn(kind: str, config: Any, size: int, num_seeds: int = 1) -> Timed:
     return run
 
 
+def _soc_dqn(config: Any, size: int) -> Timed:
+    from baselines.common.threads import use_one_thread
+    from baselines.dqn.catch import SoCDQNCatch
+
+    use_one_thread()
+    # both agents at the steady state (one config: the high agent's clock counts env steps)
+    learner = SoCDQNCatch(size=size, seed=0, config=config)
+    learner.train(config.learning_starts + 8)
+
+    def run(steps: int) -> int:
+        learner.train(steps)
+        return steps
+
+    return run
+
+
+def _soc_vs_flat(train_freq: int, size: int = 24) -> Callable[[bool], tuple[Timed, Timed]]:
+    def build(quick: bool) -> tuple[Timed, Timed]:
+        config = _dqn_config(quick, train_freq)
+        return _soc_dqn(config, size), _ours_dqn("flat_dqn", config, size)
+
+    return build
+
+
+def _greedy_acts(size: int) -> Callable[[bool], tuple[Timed, Timed]]:
+    """Greedy acts of ``flat_dqn``'s online network on one observation: numpy (ours) vs torch."""
+
+    def build(quick: bool) -> tuple[Timed, Timed]:
+        import numpy as np
+        import torch
+
+        from baselines.common.threads import use_one_thread
+        from baselines.dqn.catch import FlatDQNCatch
+
+        use_one_thread()
+        agent = FlatDQNCatch(size=size, seed=0).agent
+        obs = (np.random.default_rng(0).random((1, 1, size, size)) < 0.01).astype(np.uint8)
+
+        def ours(calls: int) -> int:
+            for _ in range(calls):
+                agent.greedy(obs)
+            return calls
+
+        def reference(calls: int) -> int:
+            with torch.inference_mode():
+                for _ in range(calls):
+                    agent.online(torch.as_tensor(obs)).argmax(dim=1).numpy()
+            return calls
+
+        return ours, reference
+
+    return build
+
+
 def _dqn_vs_sb3(kind: str, train_freq: int, size: int = 24) -> Callable[[bool], tuple[Timed, Timed]]:
     def build(quick: bool) -> tuple[Timed, Timed]:
         config = _dqn_config(quick, train_freq)
@@ -338,6 +394,12 @@ def cases() -> list[Case]:
             chunk = (200, 16) if freq == 4 else (100, 8)
             name = f"dqn_catch24 {label} train_freq={freq}"
             out.append(Case(name, "SB3 DQN, same settings", _dqn_vs_sb3(kind, freq), (chunk,) * 2))
+    out.append(Case("dqn_catch84 flat_dqn train_freq=4", "SB3 DQN, same settings", _dqn_vs_sb3("flat_dqn", 4, 84),
+                    ((100, 16),) * 2))  # fmt: skip
+    out.append(Case("dqn_catch24 soc_dqn train_freq=4", "flat_dqn, same settings", _soc_vs_flat(4), ((200, 16),) * 2))
+    for size in (24, 84):
+        name = f"dqn_catch{size} greedy act (numpy)"
+        out.append(Case(name, "the same network through torch", _greedy_acts(size), ((200, 20),) * 2, "acts"))
     out.append(
         Case(
             "dqn_catch24 flat_dqn_seeds S=5 train_freq=4",
