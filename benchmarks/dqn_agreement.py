@@ -85,6 +85,17 @@ def run(out: Path, seeds: int, epochs: int, jobs: int) -> None:
             print("wrote", path, flush=True)
 
 
+def run_seconds(folder: Path) -> dict[str, list[float]]:
+    """``{learner: [wall seconds of each run]}`` (training + evaluation, from the rows' ``wall_s``)."""
+    out: dict[str, list[float]] = {}
+    for path in sorted(folder.glob("*_seed*.csv")):
+        with open(path, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        if rows:
+            out.setdefault(rows[0]["learner"], []).append(sum(float(r["wall_s"]) for r in rows))
+    return out
+
+
 def read_runs(folder: Path) -> dict[str, dict[int, np.ndarray]]:
     """``{learner: {seed: score per epoch}}`` from a ``run`` folder; ValueError if it holds none."""
     runs: dict[str, dict[int, np.ndarray]] = {}
@@ -155,8 +166,8 @@ def compare(old: Path, new: Path) -> dict[str, Any]:
     return out
 
 
-def write_report(result: dict[str, Any], old: Path, new: Path, md: Path) -> None:
-    """The Markdown report (and ``<md>.png``, the mean curves with min-max bands)."""
+def write_report(result: dict[str, Any], old: Path, new: Path, md: Path, note: str = "") -> None:
+    """The Markdown report, ``note`` its last paragraph, and ``<md>.png`` (mean curves, min-max bands)."""
     old_code = json.loads((old / "code.json").read_text())
     new_code = json.loads((new / "code.json").read_text())
     agree = all(row["p"] >= 0.05 for learner in result.values() for row in learner["statistics"].values())
@@ -167,7 +178,7 @@ def write_report(result: dict[str, Any], old: Path, new: Path, md: Path) -> None
         f"{new_code['git_commit']}; machine: {new_code['machine'].get('cpu')}, {new_code['machine'].get('cores')} "
         f"cores. {new_code['epochs']} epochs of {TRAIN_STEPS} training then {EVAL_STEPS} greedy evaluation steps; "
         f"seeds 0..{new_code['seeds'] - 1} on each side (the same seeds: each pair starts from the same weights "
-        "and draws, and parts where an argmax or a flushed value differs).",
+        "and draws, and the two part where an argmax or a flushed value first differs).",
         "",
         "Per seed: `auc` = mean score over the epochs, `final` = mean over the last "
         f"{FINAL_EPOCHS}, `takeoff` = first epoch with a score above 0. p: two-sided permutation test of the "
@@ -186,7 +197,15 @@ def write_report(result: dict[str, Any], old: Path, new: Path, md: Path) -> None
                 f"| {learner} | {stat} | {row['old_mean']:.3f} +- {row['old_sd']:.3f} | "
                 f"{row['new_mean']:.3f} +- {row['new_sd']:.3f} | {row['difference']:+.3f} | {row['p']:.2f} |"
             )
-    lines += ["", "| learner | seed | old auc / final / takeoff | new auc / final / takeoff |", "|---|---|---|---|"]
+    lines += [
+        "",
+        "Same seed, same scores: the epochs whose evaluation score is the same on both sides, and the first "
+        "that differs (the two codes start from the same weights and random streams, so a run stays on the "
+        "old trajectory until an argmax or a flushed value differs).",
+        "",
+        "| learner | seed | old auc / final / takeoff | new auc / final / takeoff | epochs with equal scores |",
+        "|---|---|---|---|---|",
+    ]
     for learner, data in result.items():
         for seed, old_stats in data["per_seed"]["old"].items():
             new_stats = data["per_seed"]["new"].get(seed)
@@ -194,11 +213,40 @@ def write_report(result: dict[str, Any], old: Path, new: Path, md: Path) -> None
                 " / ".join(f"{s[k]:.2f}" if k != "takeoff" else f"{s[k]:.0f}" for k in STATISTICS) if s else "-"
                 for s in (old_stats, new_stats)
             ]
-            lines.append(f"| {learner} | {seed} | {cells[0]} | {cells[1]} |")
+            lines.append(f"| {learner} | {seed} | {cells[0]} | {cells[1]} | {_equal_epochs(data['curves'], seed)} |")
+    old_s, new_s = run_seconds(old), run_seconds(new)
+    lines += [
+        "",
+        "Wall seconds per run (training + evaluation, the rows' `wall_s`), each side run on its own with "
+        "`--jobs 2` (not interleaved: a ratio of two runs at different times, read it with care):",
+        "",
+        "| learner | old: mean [min, max] | new: mean [min, max] | old / new |",
+        "|---|---|---|---|",
+    ]
+    for learner in result:
+        a, b = old_s.get(learner, []), new_s.get(learner, [])
+        if a and b:
+            lines.append(
+                f"| {learner} | {np.mean(a):.0f} [{min(a):.0f}, {max(a):.0f}] | {np.mean(b):.0f} "
+                f"[{min(b):.0f}, {max(b):.0f}] | {np.mean(a) / np.mean(b):.2f} |"
+            )
     figure = md.with_suffix(".png")
     _plot(result, figure)
     lines += ["", f"![curves]({figure.name})", ""]
+    if note:
+        lines += [note, ""]
     md.write_text("\n".join(lines))
+
+
+def _equal_epochs(curves: dict[str, dict[int, np.ndarray]], seed: int) -> str:
+    """"all N" or "K of N (first differs at epoch E)" for one seed's two curves."""
+    old, new = curves["old"].get(seed), curves["new"].get(seed)
+    if old is None or new is None or len(old) != len(new):
+        return "-"
+    differ = np.flatnonzero(old != new)
+    if not len(differ):
+        return f"all {len(old)}"
+    return f"{len(old) - len(differ)} of {len(old)} (first differs at epoch {differ[0]})"
 
 
 def _plot(result: dict[str, Any], path: Path) -> None:
@@ -236,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     compare_parser.add_argument("old", type=Path)
     compare_parser.add_argument("new", type=Path)
     compare_parser.add_argument("--md", type=Path, required=True)
+    compare_parser.add_argument("--note", default="", help="a last paragraph for the report (how the runs were made)")
     args = parser.parse_args(argv)
     if args.command == "run":
         if min(args.seeds, args.epochs, args.jobs) < 1:
@@ -243,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         run(args.out, args.seeds, args.epochs, args.jobs)
         return 0
     try:
-        write_report(compare(args.old, args.new), args.old, args.new, args.md)
+        write_report(compare(args.old, args.new), args.old, args.new, args.md, args.note)
     except (OSError, ValueError, KeyError) as error:
         parser.exit(2, f"dqn_agreement: {error}\n")
     print(args.md.read_text())

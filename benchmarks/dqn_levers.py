@@ -32,7 +32,10 @@ among them: SB3 refuses it with ``handle_timeout_termination``, and without that
 truncated Pac-Boy episode, at 300 steps, would be learned as a termination: another
 algorithm.)
 
-Then a breakdown of one training step of the current code (``profile``): the mean time of
+Then the measured arithmetic floor of an update (``update_floor``: every matrix product of
+one batch-32 update, online and target forward and the online backward, timed alone in
+torch and summed; :func:`gemm_floor_ms`), and a breakdown of one training step of the
+current code (``profile``): the mean time of
 ``act``, ``env.step``, ``observe`` without the update, and the update per step (one in
 ``train_freq``), from the same number of steps, so a target not met can be explained.
 
@@ -219,6 +222,47 @@ def profile_step(learner: FlatDQNCatch, steps: int) -> dict[str, float]:
     return {k: 1e6 * v / steps for k, v in parts.items()}
 
 
+def update_gemms(network: torch.nn.Module, batch: int) -> list[tuple[int, int, int]]:
+    """The (m, k, n) matrix products of one DQN update of a :class:`PaperQNetwork`, im2col form.
+
+    Online and target forward (conv1, conv2, dense, head: each ``[m, k] x [k, n]``), then the
+    online backward: the weight gradient of every layer and the input gradient of every layer
+    but the first (whose input needs none). Element-wise work, im2col copies and the optimizer
+    are left out: this is the arithmetic a GEMM library must do at least.
+    """
+    from baselines.dqn.numpy_forward import _ConvLayer
+
+    trunk = network.trunk
+    conv1 = _ConvLayer(trunk.convs[0], trunk.obs_shape[-1])
+    conv2 = _ConvLayer(trunk.convs[2], conv1.out_side)
+    dense, head = trunk.dense[0], network.head
+    layers = [  # (rows, inputs, outputs) of each layer's forward product
+        (batch * conv1.out_side**2, conv1.weight.shape[1], conv1.out_channels),
+        (batch * conv2.out_side**2, conv2.weight.shape[1], conv2.out_channels),
+        (batch, dense.in_features, dense.out_features),
+        (batch, head.in_features, head.out_features),
+    ]
+    forward = [(m, k, n) for m, k, n in layers] * 2  # online and target
+    weight_grads = [(k, m, n) for m, k, n in layers]  # dW = X^T dY: [k, m] x [m, n]
+    input_grads = [(m, n, k) for m, k, n in layers[1:]]  # dX = dY W^T: [m, n] x [n, k]
+    return forward + weight_grads + input_grads
+
+
+def gemm_floor_ms(network: torch.nn.Module, batch: int = 32, repeats: int = 50) -> dict[str, float]:
+    """The measured arithmetic floor of an update: the best time of each of its GEMMs in torch, summed.
+
+    Returns the floor in ms, the multiply-adds, and the GEMM rate that implies (GFLOP/s).
+    """
+    total, macs = 0.0, 0
+    for m, k, n in update_gemms(network, batch):
+        a, b = torch.randn(m, k), torch.randn(k, n)
+        torch.mm(a, b)
+        best = min(_timed(lambda a=a, b=b: torch.mm(a, b), repeats) for _ in range(3))
+        total += best
+        macs += m * k * n
+    return {"floor_ms": 1e3 * total, "multiply_adds": macs, "gflop_per_s": 2 * macs / total / 1e9}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Measure the levers and print (and with ``--json`` write) the results; returns the exit status."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -245,9 +289,15 @@ def main(argv: list[str] | None = None) -> int:
     for size in (int(s) for s in args.sizes.split(",")):
         learner = steady_learner(size)
         case: dict[str, Any] = {"size": size}
+        case["update_floor"] = gemm_floor_ms(learner.agent.online, learner.agent.config.batch_size)
         case["profile_us_per_step"] = profile_step(learner, args.profile_steps)
         case["levers"] = [measure_lever(learner, name, args.repeats, args.train_steps, args.calls) for name in levers]
         report["results"].append(case)
+        floor = case["update_floor"]
+        print(
+            f"Catch {size}: update floor {floor['floor_ms']:.2f} ms ({floor['multiply_adds'] / 1e6:.1f}M multiply-adds "
+            f"at {floor['gflop_per_s']:.0f} GFLOP/s)"
+        )
         print(f"Catch {size}: profile (us per env step) " + ", ".join(
             f"{k} {v:.0f}" for k, v in case["profile_us_per_step"].items()
         ))  # fmt: skip

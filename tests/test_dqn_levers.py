@@ -12,6 +12,7 @@ import dqn_levers  # noqa: E402
 
 from baselines.dqn.agent import DQNConfig  # noqa: E402
 from baselines.dqn.catch import FlatDQNCatch  # noqa: E402
+from baselines.dqn.networks import PaperQNetwork  # noqa: E402
 
 
 def test_every_lever_puts_the_learner_back() -> None:
@@ -41,3 +42,19 @@ def test_the_sb3_levers_put_torch_back() -> None:
             pass
         assert torch.get_num_threads() == threads, name
         assert torch.backends.mkldnn.enabled, name
+
+
+def test_the_update_floor_counts_the_updates_multiply_adds() -> None:
+    # docs/speed.md derives 47.7M multiply-adds for a batch-32 Catch 24 update: forward 12.3M
+    # for each of online and target, backward 23.1M (weight gradients of all four layers,
+    # input gradients of all but conv1)
+    network = PaperQNetwork((1, 24, 24), 3)
+    gemms = dqn_levers.update_gemms(network, 32)
+    assert len(gemms) == 4 * 2 + 4 + 3
+    forward = sum(m * k * n for m, k, n in gemms[:4])
+    assert forward == 32 * (121 * 25 * 16 + 16 * 400 * 32 + 512 * 256 + 256 * 3)
+    total = sum(m * k * n for m, k, n in gemms)
+    assert total == 3 * forward + 32 * (16 * 400 * 32 + 512 * 256 + 256 * 3)
+    assert round(forward / 1e6, 1) == 12.3 and round(total / 1e6, 1) == 47.7
+    floor = dqn_levers.gemm_floor_ms(network, 32, repeats=1)
+    assert floor["multiply_adds"] == sum(m * k * n for m, k, n in gemms) and floor["floor_ms"] > 0
