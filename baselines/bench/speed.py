@@ -263,6 +263,11 @@ def _ours_dqn(kind: str, config: Any, size: int, num_seeds: int = 1) -> Timed:
         from baselines.dqn.catch import FlatDQNCatch
 
         learner: Any = FlatDQNCatch(size=size, seed=0, config=config)
+    elif kind == "soc_dqn":
+        from baselines.dqn.catch import SoCDQNCatch
+
+        # both agents at the steady state (one config: the high agent's clock counts env steps)
+        learner = SoCDQNCatch(size=size, seed=0, config=config)
     else:
         from baselines.dqn.stacked.learner import FlatDQNCatchSeeds
 
@@ -276,26 +281,10 @@ def _ours_dqn(kind: str, config: Any, size: int, num_seeds: int = 1) -> Timed:
     return run
 
 
-def _soc_dqn(config: Any, size: int) -> Timed:
-    from baselines.common.threads import use_one_thread
-    from baselines.dqn.catch import SoCDQNCatch
-
-    use_one_thread()
-    # both agents at the steady state (one config: the high agent's clock counts env steps)
-    learner = SoCDQNCatch(size=size, seed=0, config=config)
-    learner.train(config.learning_starts + 8)
-
-    def run(steps: int) -> int:
-        learner.train(steps)
-        return steps
-
-    return run
-
-
 def _soc_vs_flat(train_freq: int, size: int = 24) -> Callable[[bool], tuple[Timed, Timed]]:
     def build(quick: bool) -> tuple[Timed, Timed]:
         config = _dqn_config(quick, train_freq)
-        return _soc_dqn(config, size), _ours_dqn("flat_dqn", config, size)
+        return _ours_dqn("soc_dqn", config, size), _ours_dqn("flat_dqn", config, size)
 
     return build
 
