@@ -87,17 +87,11 @@ def run(out: Path, seeds: int, epochs: int, jobs: int) -> None:
 
 def run_seconds(folder: Path) -> dict[str, list[float]]:
     """``{learner: [wall seconds of each run]}`` (training + evaluation, from the rows' ``wall_s``)."""
-    out: dict[str, list[float]] = {}
-    for path in sorted(folder.glob("*_seed*.csv")):
-        with open(path, newline="") as handle:
-            rows = list(csv.DictReader(handle))
-        if rows:
-            out.setdefault(rows[0]["learner"], []).append(sum(float(r["wall_s"]) for r in rows))
-    return out
+    return {learner: [float(w.sum()) for w in runs.values()] for learner, runs in read_runs(folder, "wall_s").items()}
 
 
-def read_runs(folder: Path) -> dict[str, dict[int, np.ndarray]]:
-    """``{learner: {seed: score per epoch}}`` from a ``run`` folder; ValueError if it holds none."""
+def read_runs(folder: Path, column: str = "score") -> dict[str, dict[int, np.ndarray]]:
+    """``{learner: {seed: column per epoch}}`` from a ``run`` folder; ValueError if it holds none."""
     runs: dict[str, dict[int, np.ndarray]] = {}
     for path in sorted(folder.glob("*_seed*.csv")):
         with open(path, newline="") as handle:
@@ -105,7 +99,7 @@ def read_runs(folder: Path) -> dict[str, dict[int, np.ndarray]]:
         if not rows:
             raise ValueError(f"{path} holds no rows")
         rows.sort(key=lambda r: int(r["epoch"]))
-        runs.setdefault(rows[0]["learner"], {})[int(rows[0]["seed"])] = np.array([float(r["score"]) for r in rows])
+        runs.setdefault(rows[0]["learner"], {})[int(rows[0]["seed"])] = np.array([float(r[column]) for r in rows])
     if not runs:
         raise ValueError(f"{folder} holds no <learner>_seed<k>.csv runs")
     return runs
