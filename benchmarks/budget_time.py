@@ -26,11 +26,13 @@ import json
 import re
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from baselines.bench.experiments import EXPERIMENTS, Experiment, Method
 from baselines.bench.machine import machine
 from baselines.bench.registry import build_learner
+from baselines.bench.results import write_atomic
 
 # Final exploration from the first step, and learning started early: the steady state.
 _STEADY: dict[str, dict[str, Any]] = {
@@ -40,6 +42,10 @@ _STEADY: dict[str, dict[str, Any]] = {
 }
 _WARMUP = 1_500
 """Training steps before timing: past every learner's (shortened) learning start."""
+_EVAL_WARMUP = 100
+"""Evaluation steps before timing: the evaluation's first call builds its env and compiles its
+kernels (numba), which a run pays once, not per epoch. Untimed, Pac-Boy's SoC tables measured
+174 evaluation steps/s (a 1.6 h estimate per seed) where the paper-budget runs go at about 10^6."""
 
 
 def _steady_learner(method: Method, seed: int) -> Any:
@@ -60,6 +66,7 @@ def measure(method: Method, train: int, evaluate: int) -> dict[str, float]:
     start = time.process_time()
     learner.train(train)
     train_rate = train / (time.process_time() - start)
+    learner.evaluate(min(evaluate, _EVAL_WARMUP))
     start = time.process_time()
     learner.evaluate(evaluate)
     eval_rate = evaluate / (time.process_time() - start)
@@ -103,9 +110,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval", type=int, default=1_000, help="timed evaluation steps per method")
     parser.add_argument("--jobs", type=int, default=2, help="parallel runs assumed for the wall time")
     parser.add_argument("--json", help="also write the rates and estimates to this file")
+    parser.add_argument(
+        "--merge", action="store_true",
+        help="with --json: keep the file's rows of the experiments not measured now (each row names its machine)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     if args.train < 1 or args.eval < 1 or args.jobs < 1:
         parser.error("--train, --eval and --jobs must be >= 1")
+    if args.merge and not args.json:
+        parser.error("--merge needs --json FILE")
+    kept = _rows_to_keep(args.json) if args.merge else []  # read first: a bad file fails before measuring
     from baselines.common.threads import use_one_thread
 
     use_one_thread()
@@ -118,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         for method in experiment.methods:
             rates[method.name] = measure(method, args.train, args.eval)
             print(f"{experiment.name}/{method.name}: {rates[method.name]}", file=sys.stderr, flush=True)
-        rows.append({"experiment": experiment.name, "rates": rates, **estimate(experiment, rates, args.jobs)})
+        measured = {"experiment": experiment.name, "rates": rates, **estimate(experiment, rates, args.jobs)}
+        rows.append({**measured, "machine": machine()})
     print(f"| experiment | smoke | quick | paper (CPU) | paper, wall with --jobs {args.jobs} |")
     print("|---|---:|---:|---:|---:|")
     for row in rows:
@@ -127,9 +142,30 @@ def main(argv: list[str] | None = None) -> int:
             f"| {_duration(row['paper_cpu_s'])} | {_duration(row['paper_wall_s'])} |"
         )
     if args.json:
-        with open(args.json, "w") as handle:
-            json.dump({"machine": machine(), "jobs": args.jobs, "results": rows}, handle, indent=1)
+        now = {row["experiment"] for row in rows}
+        order = {name: i for i, name in enumerate(EXPERIMENTS)}
+        results = sorted([r for r in kept if r["experiment"] not in now] + rows, key=lambda r: order[r["experiment"]])
+        report = {"machine": machine(), "jobs": args.jobs, "results": results}
+        write_atomic(Path(args.json), json.dumps(report, indent=1))
     return 0
+
+
+def _rows_to_keep(path: str) -> list[dict[str, Any]]:
+    """The rows of an earlier ``--json`` file at ``path`` (none if there is no file), else ``SystemExit`` naming it.
+
+    Rows written before rows named their machine get the file's ``machine``.
+    """
+    file = Path(path)
+    if not file.exists():
+        return []
+    try:
+        report = json.loads(file.read_text())
+        rows, machine_then = report["results"], report["machine"]
+        kept = [{"machine": machine_then, **row} for row in rows if row["experiment"] in EXPERIMENTS]
+    except (ValueError, KeyError, TypeError) as error:
+        problem = f"budget_time: {path} is not a budget_time --json file ({error!r}); remove it or drop --merge"
+        raise SystemExit(problem) from None
+    return kept
 
 
 if __name__ == "__main__":

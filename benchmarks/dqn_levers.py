@@ -230,15 +230,15 @@ def update_gemms(network: torch.nn.Module, batch: int) -> list[tuple[int, int, i
     but the first (whose input needs none). Element-wise work, im2col copies and the optimizer
     are left out: this is the arithmetic a GEMM library must do at least.
     """
-    from baselines.dqn.numpy_forward import _ConvLayer
+    from baselines.dqn.networks import conv_layers, conv_output_side
 
     trunk = network.trunk
-    conv1 = _ConvLayer(trunk.convs[0], trunk.obs_shape[-1])
-    conv2 = _ConvLayer(trunk.convs[2], conv1.out_side)
     dense, head = trunk.dense[0], network.head
-    layers = [  # (rows, inputs, outputs) of each layer's forward product
-        (batch * conv1.out_side**2, conv1.weight.shape[1], conv1.out_channels),
-        (batch * conv2.out_side**2, conv2.weight.shape[1], conv2.out_channels),
+    layers = [  # (rows, inputs, outputs) of each layer's forward product; a conv's inputs: one window
+        (batch * conv_output_side(conv, side) ** 2, conv.in_channels * conv.kernel_size[0] ** 2, conv.out_channels)
+        for conv, side in conv_layers(trunk)
+    ]
+    layers += [
         (batch, dense.in_features, dense.out_features),
         (batch, head.in_features, head.out_features),
     ]

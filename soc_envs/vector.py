@@ -358,12 +358,20 @@ class CatchVectorEnv(_VectorBase):
             TypeError: actions that are not integers.
         """
         self._require_reset()
+        self._refresh_tables()
+        if messages is None and self._kernels is not None and type(flat_actions) is np.ndarray:
+            # the usual call, int64[B]: straight to the kernel, which checks the range and changes
+            # nothing if one is out of it (the full check below then raises its error), as step does
+            usual = flat_actions.dtype == np.int64 and flat_actions.shape == (self.num_envs,)
+            if usual and flat_actions.flags.c_contiguous:
+                result = self._step_numba(self._silent, flat_actions)
+                if result is not None:
+                    return result
         flat = _check_flat_actions(flat_actions, self.num_envs, NUM_ACTIONS)
         if messages is None:
             messages = self._silent
         else:
             messages = self._int_actions("high_0", messages, self.config.num_messages)
-        self._refresh_tables()
         return self._advance(messages, flat)
 
     def _advance(

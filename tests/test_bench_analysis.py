@@ -237,6 +237,19 @@ def test_pac_boy_rules():
     assert outcomes("pacboy", linear_fast)[2] in (NOT_SUPPORTED, CONTRADICTED)
 
 
+def test_pac_boy_claims_wait_for_the_methods_a_campaign_has_not_run_yet():
+    # the paper-budget campaign runs SoC and linear first (--only soc,linear): a report of that
+    # folder answers every claim, and the claims about all four methods name the missing ones
+    rows = [r for r in pac_boy_rows(100, soc=34.0, linear=-20.0, clipped=5.0, scaled=5.2) if "dqn" not in r["method"]]
+    verdicts = check_claims(EXPERIMENTS["pacboy"], rows)
+    assert [v.outcome for v in verdicts] == [SUPPORTED, NOT_TESTED, NOT_TESTED, NOT_TESTED]
+    assert all("dqn_clipped, dqn_scaled" in v.evidence for v in verdicts[1:3])
+    assert "SoC vs linear" in verdicts[1].evidence  # what the runs so far show
+    assert "DQN-clipped and DQN-scaled" in verdicts[3].evidence
+    soc_only = [r for r in rows if r["method"] == "soc"]
+    assert [v.outcome for v in check_claims(EXPERIMENTS["pacboy"], soc_only)] == [SUPPORTED] + [NOT_TESTED] * 3
+
+
 def test_transfer_rule_compares_first_epochs():
     boost = {"none": -30.0, "ghosts": 20.0, "fruits": 5.0, "both": 25.0}
     rows = []

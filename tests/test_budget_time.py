@@ -64,3 +64,31 @@ def test_bad_arguments_are_refused():
         budget_time.main(["--train", "0"])
     with pytest.raises(SystemExit):
         budget_time.main(["--only", "no_such_experiment"])
+
+
+def test_merge_keeps_the_rows_not_measured_now_and_each_row_names_its_machine(tmp_path, capsys):
+    budget_time = _module()
+    out = tmp_path / "times.json"
+    earlier = {"machine": {"cpu": "Old CPU"}, "jobs": 2, "results": [
+        {"experiment": "fruit5", "rates": {}, "paper_cpu_s": 1.0},
+        {"experiment": "fruit1", "rates": {}, "paper_cpu_s": 2.0},
+        {"experiment": "no_longer_an_experiment", "rates": {}},
+    ]}  # fmt: skip
+    out.write_text(json.dumps(earlier))
+    args = ["--only", "^fruit1$", "--train", "50", "--eval", "50", "--json", str(out), "--merge"]
+    assert budget_time.main(args) == 0
+    rows = {row["experiment"]: row for row in json.loads(out.read_text())["results"]}
+    assert set(rows) == {"fruit1", "fruit5"}  # in EXPERIMENTS order; a dropped experiment's row goes
+    assert rows["fruit5"] == {"machine": {"cpu": "Old CPU"}, **earlier["results"][0]}
+    assert rows["fruit1"]["paper_cpu_s"] != 2.0 and rows["fruit1"]["machine"]["cores"] >= 1
+
+
+def test_merge_refuses_a_file_that_is_not_its_own_before_measuring(tmp_path):
+    budget_time = _module()
+    out = tmp_path / "times.json"
+    out.write_text("{not json")
+    with pytest.raises(SystemExit, match="not a budget_time --json file"):
+        budget_time.main(["--only", "^fruit1$", "--json", str(out), "--merge"])
+    assert out.read_text() == "{not json"
+    with pytest.raises(SystemExit):
+        budget_time.main(["--only", "^fruit1$", "--merge"])  # no --json

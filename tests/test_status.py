@@ -165,3 +165,21 @@ def test_the_recorded_seeds_are_the_pairs_even_when_they_skip_some(tmp_path: Pat
     (folder / "config.json").write_text(json.dumps({"experiment": EXPERIMENT, "budget_name": "paper", "seeds": [3]}))
     assert {p.seed for p in folder_status(folder).pairs} == {3}
     assert {p.seed for p in folder_status(folder, seeds=2).pairs} == {0, 1}
+
+
+def test_methods_a_campaign_has_not_run_yet_are_pairs_still_to_do(tmp_path: Path) -> None:
+    # `soc-bench run catch84 --only soc` records only soc; flat is still the experiment's, still to run
+    folder = tmp_path / "campaign"
+    _config(folder, seeds=1)
+    config = json.loads((folder / "config.json").read_text())
+    soc = next(m for m in EXPERIMENTS[EXPERIMENT].methods if m.name == "soc")
+    config["methods"] = [{"name": soc.name, "learner": soc.learner, "kwargs": soc.kwargs, "params": soc.params}]
+    (folder / "config.json").write_text(json.dumps(config))
+    _run(folder, "soc", 0, [2.0] * 800, done=True)
+    pairs = _by_pair(folder_status(folder))
+    assert set(pairs) == {("soc", 0), ("flat", 0)}
+    assert (pairs["soc", 0].state, pairs["flat", 0].state) == ("done", "missing")
+    # a folder with an added (plugin) method is not the built-in methods' to run
+    config["methods"].append({"name": "mine", "learner": "my_pkg:Mine", "kwargs": {}, "params": {}})
+    (folder / "config.json").write_text(json.dumps(config))
+    assert set(_by_pair(folder_status(folder))) == {("soc", 0), ("mine", 0)}

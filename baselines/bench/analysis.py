@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from baselines.bench import statistics as st
-from baselines.bench.experiments import Experiment
+from baselines.bench.experiments import EXPERIMENTS, Experiment
 from baselines.bench.statistics import Interval
 from baselines.dqn.paper_table import OPTIMIZER_READINGS
 
@@ -268,6 +268,16 @@ class Context:
     def paper_epochs(self) -> int:
         """The paper budget's epochs of the experiment."""
         return self.experiment.budgets["paper"].epochs
+
+    def absent(self) -> list[str]:
+        """The methods the experiment declares (its built-in ones) that have no results yet.
+
+        A campaign may run an experiment method by method (``--only``); the folder's config
+        then names only what ran, so the declaration is read from the registry.
+        """
+        present = {x.method for x in self.summaries}
+        declared = EXPERIMENTS.get(self.experiment.name, self.experiment)
+        return [m.name for m in declared.methods if m.name not in present]
 
 
 def _soc_faster(claim: str, soc: MethodSummary, flat: MethodSummary, label: str = "") -> Verdict:
@@ -517,20 +527,14 @@ def _pac_boy(ctx: Context) -> list[Verdict]:
     else:
         out.append(Verdict(claims[0], CONTRADICTED if ratio.high < NEAR_BOUND else NOT_SUPPORTED, rule, evidence))
     others = [x for x in ctx.summaries if x.method != "soc"]
+    absent = ", ".join(ctx.absent())
     # 2. SoC beats every baseline by far: non-overlapping CIs of the final score
-    rule = "SoC's final-score CI wholly above every baseline's"
-    few = _few_seeds(claims[1], rule, soc, *others)
-    if few:
-        out.append(few)
-    else:
-        comparisons = {x.method: compare(soc.seed_final, x.seed_final) for x in others}
-        evidence = "; ".join(f"SoC vs {k}: {c.text(1)}" for k, c in comparisons.items())
-        ok = bool(others) and all(c.a.above(c.b) for c in comparisons.values())
-        worse = any(c.worse for c in comparisons.values())
-        out.append(Verdict(claims[1], SUPPORTED if ok else CONTRADICTED if worse else NOT_SUPPORTED, rule, evidence))
+    out.append(_soc_beats_all(claims[1], soc, others, absent))
     # 3. linear slowest
-    if "linear" in m and len(others) > 1:
-        rule = f"every other method's mean score over epochs better than linear's ({BETTER_RULE})"
+    rule = f"every other method's mean score over epochs better than linear's ({BETTER_RULE})"
+    if absent:
+        out.append(Verdict(claims[2], NOT_TESTED, rule, f"not in the results: {absent}"))
+    else:
         rest = [x for x in ctx.summaries if x.method != "linear"]
         few = _few_seeds(claims[2], rule, m["linear"], *rest)
         out.append(
@@ -542,7 +546,24 @@ def _pac_boy(ctx: Context) -> list[Verdict]:
     # 4. the DQNs: similar scores, DQN-scaled far more steps
     if "dqn_clipped" in m and "dqn_scaled" in m:
         out.append(_dqn_policies(claims[3], ctx, m["dqn_clipped"], m["dqn_scaled"]))
+    else:
+        out.append(Verdict(claims[3], NOT_TESTED, "-", "DQN-clipped and DQN-scaled are not both in the results"))
     return out
+
+
+def _soc_beats_all(claim: str, soc: MethodSummary, others: list[MethodSummary], absent: str) -> Verdict:
+    """Pac-Boy's claim 2; ``absent``: the declared baselines without results (the claim waits for them)."""
+    rule = "SoC's final-score CI wholly above every baseline's"
+    few = _few_seeds(claim, rule, soc, *others)
+    if few:
+        return few
+    comparisons = {x.method: compare(soc.seed_final, x.seed_final) for x in others}
+    evidence = "; ".join(f"SoC vs {k}: {c.text(1)}" for k, c in comparisons.items())
+    if absent:
+        return Verdict(claim, NOT_TESTED, rule, f"not in the results: {absent}; so far {evidence or 'nothing'}")
+    ok = bool(others) and all(c.a.above(c.b) for c in comparisons.values())
+    worse = any(c.worse for c in comparisons.values())
+    return Verdict(claim, SUPPORTED if ok else CONTRADICTED if worse else NOT_SUPPORTED, rule, evidence)
 
 
 def _dqn_policies(claim: str, ctx: Context, clipped: MethodSummary, scaled: MethodSummary) -> Verdict:

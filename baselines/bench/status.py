@@ -21,6 +21,7 @@ worker that frees first.
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import json
 from dataclasses import dataclass
@@ -28,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.bench import results
-from baselines.bench.experiments import Budget, Experiment
+from baselines.bench.experiments import EXPERIMENTS, Budget, Experiment
 from baselines.bench.report import read_folder
 
 RECENT_EPOCHS = 5
@@ -186,6 +187,7 @@ def folder_status(
     recorded_seeds = [int(s) for s in config["seeds"]] if config and config.get("seeds") else None
     seed_list = list(range(seeds)) if seeds is not None else recorded_seeds or list(range(budget.seeds))
     rates, cpu = read_rates(rates_path) if rates_path is not None else ({}, None)
+    experiment = _with_declared_methods(experiment)
 
     runs = {(m.name, s): _run_state(results.run_dir(folder, m.name, s)) for s in seed_list for m in experiment.methods}
     per_epoch = {
@@ -197,6 +199,21 @@ def folder_status(
         for m in experiment.methods
     )
     return FolderStatus(folder, experiment.name, budget_name, budget, pairs, cpu)
+
+
+def _with_declared_methods(experiment: Experiment) -> Experiment:
+    """``experiment`` and the built-in methods it declares that its folder has not run yet.
+
+    A campaign may run an experiment method by method (``--only``), and the folder's config
+    then records only what ran; ``soc-bench run`` without ``--only`` would run the rest,
+    so they are pairs still to do. A folder with added (plugin) methods is left as it is:
+    the built-in methods are not its to run.
+    """
+    declared = EXPERIMENTS.get(experiment.name)
+    recorded = {m.name: m for m in experiment.methods}
+    if declared is None or not set(recorded) <= {m.name for m in declared.methods}:
+        return experiment
+    return dataclasses.replace(experiment, methods=tuple(recorded.get(m.name, m) for m in declared.methods))
 
 
 def _per_epoch(

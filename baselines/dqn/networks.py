@@ -58,6 +58,18 @@ def covering_padding(size: int, kernel: int, stride: int) -> int:
     return padding
 
 
+def conv_output_side(conv: nn.Conv2d, side: int) -> int:
+    """Side in pixels of ``conv``'s output for a square ``side`` x ``side`` input (square kernel, stride, padding)."""
+    return (side + 2 * conv.padding[0] - conv.kernel_size[0]) // conv.stride[0] + 1
+
+
+def conv_layers(trunk: PaperConvTrunk) -> list[tuple[nn.Conv2d, int]]:
+    """``[(conv, input side in pixels)]`` of the trunk's two convs, in order: their geometry for im2col code."""
+    first, second = trunk.convs[0], trunk.convs[2]
+    side = trunk.obs_shape[-1]
+    return [(first, side), (second, conv_output_side(first, side))]
+
+
 class PaperConvTrunk(nn.Module):
     """conv 16 -> conv 32 -> dense 256 (ReLU each): features ``float32[B, 256]`` from ``[B, C, H, W]``.
 

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from baselines.dqn.networks import LowAgentNetwork, PaperQNetwork
+from baselines.dqn.networks import LowAgentNetwork, PaperQNetwork, conv_layers, conv_output_side
 
 QFunction = Callable[[np.ndarray], np.ndarray]
 """``obs[B, ...]`` (any real dtype) -> Q-values ``float32[B, num_actions]``."""
@@ -66,7 +66,7 @@ class _ConvLayer:
         self.in_channels, self.out_channels = conv.in_channels, conv.out_channels
         self.side = side
         self.padded_side = side + 2 * self.pad
-        self.out_side = (self.padded_side - self.kernel) // self.stride + 1
+        self.out_side = conv_output_side(conv, side)
         self.weight = _view(conv.weight).reshape(self.out_channels, -1)  # [out, in * k * k], a view
         self.bias = _view(conv.bias)
         # window index (oy, ox) x weight index (c, ky, kx) -> flat index into [H_pad, W_pad, C]
@@ -103,9 +103,7 @@ class _ConvQ:
 
     def __init__(self, network: PaperQNetwork) -> None:
         trunk = network.trunk
-        conv1, conv2 = trunk.convs[0], trunk.convs[2]
-        self.conv1 = _ConvLayer(conv1, trunk.obs_shape[-1])
-        self.conv2 = _ConvLayer(conv2, self.conv1.out_side)
+        self.conv1, self.conv2 = (_ConvLayer(conv, side) for conv, side in conv_layers(trunk))
         dense, head = trunk.dense[0], network.head
         self.dense_weight, self.dense_bias = _view(dense.weight), _view(dense.bias)
         self.head_weight, self.head_bias = _view(head.weight), _view(head.bias)

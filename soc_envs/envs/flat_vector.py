@@ -66,10 +66,13 @@ Seed = int | Sequence[int | None] | None
 
 def _objects(num_envs: int, rows: np.ndarray, values: Any) -> np.ndarray:
     """object[B]: ``values[k]`` at ``rows[k]``, None elsewhere (Gymnasium's ``final_obs`` layout)."""
-    out = np.full(num_envs, None, dtype=object)
     # np.fromiter makes the object array of row views in C: 3x a Python loop of item assignments
     # (about 250 vs 770 us for 1024 Catch screens, the end of every 23rd step at B = 1024)
-    out[rows] = np.fromiter(values, dtype=object, count=len(rows))
+    views = np.fromiter(values, dtype=object, count=len(rows))
+    if len(rows) == num_envs:  # every game ended (all of Catch's, together): no None to fill in
+        return views
+    out = np.full(num_envs, None, dtype=object)
+    out[rows] = views
     return out
 
 
@@ -96,6 +99,7 @@ class _FlatVectorEnv(VectorEnv):
         self.single_action_space = spaces.Discrete(num_actions)
         self.observation_space = batch_space(single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._every_game = np.ones(self.num_envs, dtype=bool)  # copied for each all-True mask: 4x np.ones
 
     @property
     def backend(self) -> str:
@@ -136,31 +140,33 @@ class _FlatVectorEnv(VectorEnv):
             every: keys that every game carries, B rows each (a game that ended carries its
                 reset info's value, one that goes on its step info's).
             going_only: keys of the step info only, B rows each: a game that ended carries
-                its reset info instead, so its row is zeroed and masked out (and the key
-                dropped if every game ended).
+                its reset info instead, so its row is zeroed (in place: pass arrays of this
+                step that nothing else holds) and masked out (and the key dropped if every
+                game ended).
             final_obs: the last observations of the games that ended, R rows in the order
                 of ``np.flatnonzero(done)``; None when no game ended.
             final_info: the step info of those games, R rows per key (object arrays keep
-                their objects).
+                their objects; fresh arrays, handed out as they are when every game ended).
         """
-        b = self.num_envs
+        b, every_game = self.num_envs, self._every_game
         infos: dict[str, Any] = {}
         for key, values in every.items():
-            infos[key], infos[f"_{key}"] = values, np.ones(b, dtype=bool)
+            infos[key], infos[f"_{key}"] = values, every_game.copy()
         if final_obs is None:
             for key, values in going_only.items():
-                infos[key], infos[f"_{key}"] = values, np.ones(b, dtype=bool)
+                infos[key], infos[f"_{key}"] = values, every_game.copy()
             return infos
         going, rows = ~done, np.flatnonzero(done)
         if going.any():
             for key, values in going_only.items():
-                kept = values.copy()
-                kept[rows] = 0
-                infos[key], infos[f"_{key}"] = kept, going
+                values[rows] = 0  # in place: the caller's fresh array (a copy cost 315 KB a step on Pac-Boy)
+                infos[key], infos[f"_{key}"] = values, going
         last: dict[str, Any] = {}
         for key, values in (final_info or {}).items():
             if values.dtype == object:
                 last[key] = _objects(b, rows, values)
+            elif len(rows) == b:
+                last[key] = values  # every game ended: the R rows are the B rows (values is the caller's fresh array)
             else:
                 last[key] = np.zeros((b, *values.shape[1:]), dtype=values.dtype)
                 last[key][rows] = values
@@ -210,9 +216,12 @@ class CatchFlatVectorEnv(_FlatVectorEnv):
         # the high agent's messages (0) change only the SoC rewards, never the flat game
         observations, _, terminated, truncated, core_infos = self._core.step_flat(actions)
         reward = core_infos["flat_reward"]
-        done = terminated | truncated
-        agent_rewards = np.repeat(reward[:, None], 2, axis=1)  # the flat view's split: both the flat reward
+        # the flat view's split: both entries the flat reward (two column writes: 2x np.repeat)
+        agent_rewards = np.empty((self.num_envs, 2), dtype=np.float32)
+        agent_rewards[:, 0] = reward
+        agent_rewards[:, 1] = reward
         if "final_observation" in core_infos:
+            done = terminated | truncated
             rows = np.flatnonzero(done)
             final = core_infos["final_observation"]["high_0"]
             if len(rows) < self.num_envs or not self._core.copy:
@@ -223,7 +232,7 @@ class CatchFlatVectorEnv(_FlatVectorEnv):
                 done, {}, {"agent_rewards": agent_rewards}, final, {"agent_rewards": agent_rewards[rows]}
             )
         else:
-            infos = self._infos(done, {}, {"agent_rewards": agent_rewards})
+            infos = {"agent_rewards": agent_rewards, "_agent_rewards": self._every_game.copy()}  # _infos' layout
         return observations["high_0"], reward.astype(np.float64), terminated, truncated, infos
 
 

@@ -3,8 +3,8 @@
 The batched flat view (:class:`soc_envs.envs.flat_vector.PacBoyFlatVectorEnv`) paints B
 images a step. numpy's fancy indexing costs about as much as the game step itself (the
 fruit channel alone is ~40 index writes per game); here each game's image starts as a block
-copy of a walls-only template, then one compiled loop writes its ~40 ones. Same bytes as
-the numpy function (tested).
+copy of a walls-only template, then one compiled loop writes its ones and, without a
+branch, each fruit slot's flag. Same bytes as the numpy function (tested).
 
 Import this module only once the backend resolved to ``"numba"`` (it imports numba).
 """
@@ -42,8 +42,10 @@ def paint(pacboy, ghosts, fruits, cell_flat, fruit_flat, out):
         for g in range(ghosts.shape[1]):
             row[area + cell_flat[ghosts[b, g]]] = 1
         for s in range(fruits.shape[1]):
-            if fruits[b, s]:
-                row[2 * area + fruit_flat[s]] = 1
+            # the flag itself, 0 or 1, over the template's 0: no branch. A branch on a fruit that is
+            # there half the time mispredicts often; that cost about 4x the whole kernel (300 vs 75
+            # us at B = 1024)
+            row[2 * area + fruit_flat[s]] = fruits[b, s]
         row[3 * area + cell_flat[pacboy[b]]] = 1
 
 
