@@ -547,6 +547,14 @@ class PacBoyVectorEnv(_VectorBase):
             TypeError: actions that are not integers.
         """
         self._require_reset()
+        if self.backend == "numba" and type(flat_actions) is np.ndarray and flat_actions.dtype == np.int64:
+            # the usual call, int64[B]: straight to the kernel, which checks the range and changes
+            # nothing if one is out of it (the full check below then raises its error), as step
+            # does; a copy, since infos["flat_action"] is the kernel's input
+            if flat_actions.shape == (self.num_envs,):
+                result = self._kernel_step(flat_actions.copy())
+                if result is not None:
+                    return result
         return self._advance(_check_flat_actions(flat_actions, self.num_envs, maze.NUM_ACTIONS))
 
     def _advance(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
