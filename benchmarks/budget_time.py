@@ -25,52 +25,18 @@ import argparse
 import json
 import re
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 from baselines.bench.experiments import EXPERIMENTS, Experiment, Method
 from baselines.bench.machine import machine
-from baselines.bench.registry import build_learner
 from baselines.bench.results import write_atomic
-
-# Final exploration from the first step, and learning started early: the steady state.
-_STEADY: dict[str, dict[str, Any]] = {
-    "dqn_clipped": {"epsilon_anneal_steps": 1, "learning_starts": 1_000},
-    "dqn_scaled": {"epsilon_anneal_steps": 1, "learning_starts": 1_000},
-    "linear": {"epsilon_anneal_steps": 0, "epsilon_initial": 0.0},
-}
-_WARMUP = 1_500
-"""Training steps before timing: past every learner's (shortened) learning start."""
-_EVAL_WARMUP = 100
-"""Evaluation steps before timing: the evaluation's first call builds its env and compiles its
-kernels (numba), which a run pays once, not per epoch. Untimed, Pac-Boy's SoC tables measured
-174 evaluation steps/s (a 1.6 h estimate per seed) where the paper-budget runs go at about 10^6."""
-
-
-def _steady_learner(method: Method, seed: int) -> Any:
-    kwargs = dict(method.kwargs)
-    kwargs.pop("pretrain", None)  # pre-training is timed as training steps (same loop, random policy)
-    if method.learner in ("soc_dqn", "flat_dqn"):
-        from baselines.dqn.agent import DQNConfig
-
-        kwargs["config"] = DQNConfig(epsilon_anneal_steps=0, epsilon_initial=DQNConfig().epsilon_final)
-    kwargs.update(_STEADY.get(method.learner, {}))
-    return build_learner(method.learner, kwargs, seed)
+from baselines.bench.steady import measure_rates
 
 
 def measure(method: Method, train: int, evaluate: int) -> dict[str, float]:
-    """Steady-state training and evaluation rates (env steps per CPU second) of ``method``."""
-    learner = _steady_learner(method, seed=0)
-    learner.train(_WARMUP)
-    start = time.process_time()
-    learner.train(train)
-    train_rate = train / (time.process_time() - start)
-    learner.evaluate(min(evaluate, _EVAL_WARMUP))
-    start = time.process_time()
-    learner.evaluate(evaluate)
-    eval_rate = evaluate / (time.process_time() - start)
-    return {"train_steps_per_s": train_rate, "eval_steps_per_s": eval_rate}
+    """Steady-state training and evaluation rates (env steps per CPU second) of ``method`` on the CPU."""
+    return measure_rates(method, train, evaluate)
 
 
 def estimate(experiment: Experiment, rates: dict[str, dict[str, float]], jobs: int) -> dict[str, float]:

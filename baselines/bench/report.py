@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -59,7 +60,7 @@ def _machine_of(segment: dict[str, Any]) -> str:
     return f"{machine.get('cpu', 'unknown CPU')}, {machine.get('cores', '?')} cores"
 
 
-def _runs_by(folder: Path, describe: Any, name_runs: bool) -> str:
+def _runs_by(folder: Path, describe: Callable[[dict[str, Any]], str], name_runs: bool) -> str:
     """The finished runs of ``folder`` grouped by ``describe(segment)`` of their segments ("A then B")."""
     made: dict[str, list[str]] = {}
     unrecorded = 0
