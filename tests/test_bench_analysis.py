@@ -157,6 +157,21 @@ def test_comm_reward_hill_is_tested_against_every_value():
     assert outcomes("catch_comm_reward", no_drop)[0] == CONTRADICTED
 
 
+def test_sweep_claims_about_every_value_wait_for_the_values_not_run_yet():
+    # a campaign runs a sweep value by value: "0.1 is the best" and the asi ends need all of them
+    hill = comm_reward_rows({0.0: 0.2, 0.01: 0.4, 0.05: 0.6, 0.1: 0.9, 0.5: 0.6, 1.0: 0.3, 2.0: 0.1})
+    without_one = [r for r in hill if r["method"] != "comm_reward=1"]
+    drop, best = check_claims(EXPERIMENTS["catch_comm_reward"], without_one)
+    assert drop.outcome == SUPPORTED  # 0, 0.1 and 2 are there
+    assert best.outcome == NOT_TESTED and "not in the results: comm_reward=1" in best.evidence
+    assert "0.1 vs 2" in best.evidence  # what the runs so far show
+    finals = {1: 0.9, 2: 0.9, 4: 0.9, 8: 0.8, 16: 0.5}
+    aucs = {1: 0.0, 2: 0.4, 4: 0.6, 8: 0.6, 16: 0.4}
+    no_largest = [r for r in asi_rows(finals, aucs) if r["method"] != "asi=16"]
+    (verdict,) = check_claims(EXPERIMENTS["catch_asi"], no_largest)
+    assert verdict.outcome == NOT_TESTED and "asi=16" in verdict.evidence
+
+
 def asi_rows(finals, aucs):
     rows = []
     for i, method in enumerate(EXPERIMENTS["catch_asi"].methods):

@@ -427,6 +427,11 @@ def _comm_reward(ctx: Context) -> list[Verdict]:
             out.append(few)
             continue
         comparisons = {f"0.1 vs {v:g}": compare(best.seed_final, values[v].seed_final) for v in others}
+        if claim == claims[1] and ctx.absent():  # "the best" is judged against every declared value
+            evidence = "; ".join(f"{k}: {c.text()}" for k, c in comparisons.items())
+            absent = ", ".join(ctx.absent())
+            out.append(Verdict(claim, NOT_TESTED, rule, f"not in the results: {absent}; so far {evidence}"))
+            continue
         if best.final.value <= LEFT_RANDOM_CATCH:
             evidence = "; ".join(f"{k}: {c.text()}" for k, c in comparisons.items())
             out.append(Verdict(claim, NOT_TESTED, rule, f"0.1 has not left random play: {evidence}"))
@@ -444,6 +449,8 @@ def _asi(ctx: Context) -> list[Verdict]:
     )
     if len(values) < 3:
         return [Verdict(claim, NOT_TESTED, rule, "fewer than 3 intervals")]
+    if ctx.absent():  # the sweep's ends and its best are those of every declared interval
+        return [Verdict(claim, NOT_TESTED, rule, f"not in the results: {', '.join(ctx.absent())}")]
     few = _few_seeds(claim, rule, *(x for _, x in values))
     if few:
         return [few]
