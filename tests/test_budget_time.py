@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
+from scripts import load_script
 
 from baselines.bench.experiments import EXPERIMENTS
 
@@ -14,10 +14,7 @@ SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "budget_time.py"
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("budget_time", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(SCRIPT, "budget_time")
 
 
 def test_estimate_multiplies_the_budget_out():

@@ -2,21 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 import torch
+from scripts import load_script
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "device_speed.py"
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("device_speed", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(SCRIPT, "device_speed")
 
 
 def test_the_defaults_cover_every_torch_learner_of_the_paper():

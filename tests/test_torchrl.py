@@ -5,12 +5,11 @@ Needs the ``torchrl`` extra; skipped without it.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import catalogue
 import pytest
+from scripts import load_script
 
 pytest.importorskip("torchrl")
 
@@ -23,11 +22,7 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "torchrl_catch.py"
 
 
 def load_example():
-    spec = importlib.util.spec_from_file_location("torchrl_catch_example", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses need the module registered
-    spec.loader.exec_module(module)
-    return module
+    return load_script(EXAMPLE, "torchrl_catch_example")
 
 
 @pytest.mark.parametrize("config", catalogue.params("torchrl"))
