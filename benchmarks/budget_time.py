@@ -28,15 +28,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from baselines.bench.experiments import EXPERIMENTS, Experiment, Method
+from baselines.bench.experiments import EXPERIMENTS, Experiment
 from baselines.bench.machine import machine
 from baselines.bench.results import write_atomic
 from baselines.bench.steady import measure_rates
-
-
-def measure(method: Method, train: int, evaluate: int) -> dict[str, float]:
-    """Steady-state training and evaluation rates (env steps per CPU second) of ``method`` on the CPU."""
-    return measure_rates(method, train, evaluate)
 
 
 def estimate(experiment: Experiment, rates: dict[str, dict[str, float]], jobs: int) -> dict[str, float]:
@@ -96,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     for experiment in selected:
         rates = {}
         for method in experiment.methods:
-            rates[method.name] = measure(method, args.train, args.eval)
+            rates[method.name] = measure_rates(method, args.train, args.eval)  # CPU seconds, on the CPU
             print(f"{experiment.name}/{method.name}: {rates[method.name]}", file=sys.stderr, flush=True)
         measured = {"experiment": experiment.name, "rates": rates, **estimate(experiment, rates, args.jobs)}
         rows.append({**measured, "machine": machine()})
