@@ -415,6 +415,7 @@ def _comm_reward(ctx: Context) -> list[Verdict]:
     if not {0.0, 0.1, 2.0} <= set(values):
         return _missing(claims, "0, 0.1 and 2 are not all in the results")
     best = values[0.1]
+    absent = ", ".join(ctx.absent())
     rule_drop = f"0.1's final score better than 0's and than 2's ({BETTER_RULE}); tested once 0.1 has left random play"
     rule_best = f"0.1's final score better than every other value's ({BETTER_RULE})"
     out = []
@@ -427,9 +428,8 @@ def _comm_reward(ctx: Context) -> list[Verdict]:
             out.append(few)
             continue
         comparisons = {f"0.1 vs {v:g}": compare(best.seed_final, values[v].seed_final) for v in others}
-        if claim == claims[1] and ctx.absent():  # "the best" is judged against every declared value
+        if claim == claims[1] and absent:  # "the best" is judged against every declared value
             evidence = "; ".join(f"{k}: {c.text()}" for k, c in comparisons.items())
-            absent = ", ".join(ctx.absent())
             out.append(Verdict(claim, NOT_TESTED, rule, f"not in the results: {absent}; so far {evidence}"))
             continue
         if best.final.value <= LEFT_RANDOM_CATCH:
@@ -449,8 +449,9 @@ def _asi(ctx: Context) -> list[Verdict]:
     )
     if len(values) < 3:
         return [Verdict(claim, NOT_TESTED, rule, "fewer than 3 intervals")]
-    if ctx.absent():  # the sweep's ends and its best are those of every declared interval
-        return [Verdict(claim, NOT_TESTED, rule, f"not in the results: {', '.join(ctx.absent())}")]
+    absent = ", ".join(ctx.absent())
+    if absent:  # the sweep's ends and its best are those of every declared interval
+        return [Verdict(claim, NOT_TESTED, rule, f"not in the results: {absent}")]
     few = _few_seeds(claim, rule, *(x for _, x in values))
     if few:
         return [few]
