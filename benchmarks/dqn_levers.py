@@ -61,7 +61,7 @@ import torch
 
 from baselines.bench.machine import machine, versions
 from baselines.common.threads import use_one_thread
-from baselines.dqn.agent import DQNConfig, Transition
+from baselines.dqn.agent import DQNConfig
 from baselines.dqn.catch import FlatDQNCatch
 
 STEADY = {"epsilon_initial": 0.01, "epsilon_final": 0.01, "epsilon_anneal_steps": 0, "learning_starts": 1_000}
@@ -200,25 +200,41 @@ def measure_sb3(repeats: int, train_steps: int) -> list[dict[str, Any]]:
 
 
 def profile_step(learner: FlatDQNCatch, steps: int) -> dict[str, float]:
-    """Mean us per env step of each part of ``FlatDQNCatch.train``'s loop (the current code)."""
-    env, agent, rng, gamma = learner.env, learner.agent, learner.explore_rngs["flat"], learner.config.gamma
-    parts = {"act": 0.0, "env_step": 0.0, "observe_store": 0.0, "updates": 0.0}
-    obs = learner._obs
+    """Mean us per env step of each part of ``learner.train(steps)`` (the learner's own loop, instrumented).
+
+    The env's ``step`` and ``reset`` (``env_step``), the agent's ``act`` (``act``), its
+    ``update`` (``updates``) and the rest of its ``observe`` (``observe_store``: storing the
+    transition, the clock) are timed by wrapping them for the call, so the loop timed is the
+    one the learner runs; the wrappers cost about 0.1 us each of a step of about 1 ms.
+    """
+    parts = dict.fromkeys(("act", "env_step", "observe_store", "updates"), 0.0)
     clock = time.perf_counter
-    for _ in range(steps):
-        t0 = clock()
-        action = int(agent.act(obs[None], agent.training_epsilon(), rng)[0])
-        t1 = clock()
-        next_obs, reward, terminated, truncated, _ = env.step(action)
-        t2 = clock()
-        due = agent.steps + 1 > agent.config.learning_starts and (agent.steps + 1) % agent.config.train_freq == 0
-        agent.observe(Transition(obs, action, reward, 0.0 if terminated else gamma, next_obs))
-        t3 = clock()
-        parts["act"] += t1 - t0
-        parts["env_step"] += t2 - t1
-        parts["updates" if due else "observe_store"] += t3 - t2
-        obs = env.reset()[0] if terminated or truncated else next_obs
-    learner._obs = obs
+
+    def clocked(real: Callable[..., Any], part: str) -> Callable[..., Any]:
+        def call(*args: Any, **kwargs: Any) -> Any:
+            start = clock()
+            try:
+                return real(*args, **kwargs)
+            finally:
+                parts[part] += clock() - start
+
+        return call
+
+    env, agent = learner.env, learner.agent
+    patches = [(env, "step", "env_step"), (env, "reset", "env_step"), (agent, "act", "act")]
+    patches += [(agent, "observe", "observe_store"), (agent, "update", "updates")]
+    saved = [(target, name, vars(target).get(name)) for target, name, _ in patches]
+    for target, name, part in patches:
+        setattr(target, name, clocked(getattr(target, name), part))
+    try:
+        learner.train(steps)
+    finally:
+        for target, name, previous in saved:  # the methods again (or what the instance held before)
+            if previous is None:
+                delattr(target, name)
+            else:
+                setattr(target, name, previous)
+    parts["observe_store"] -= parts["updates"]  # observe's time includes the updates it ran
     return {k: 1e6 * v / steps for k, v in parts.items()}
 
 

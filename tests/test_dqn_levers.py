@@ -31,8 +31,13 @@ def test_every_lever_puts_the_learner_back() -> None:
         assert "update" not in vars(agent), name  # the method again, which flushes denormals
         assert torch.backends.mkldnn.enabled, name
         assert all(p.is_contiguous() for p in agent.online.parameters()), name
-    parts = dqn_levers.profile_step(learner, 8)
-    assert set(parts) == {"act", "env_step", "observe_store", "updates"} and all(v >= 0 for v in parts.values())
+    steps = agent.steps
+    parts = dqn_levers.profile_step(learner, 8)  # learning started: two of the 8 steps update (train_freq 4)
+    assert set(parts) == {"act", "env_step", "observe_store", "updates"} and all(v > 0 for v in parts.values())
+    assert agent.steps == steps + 8  # the learner's own loop ran
+    for target, name in ((learner.env, "step"), (learner.env, "reset"), (agent, "act"), (agent, "observe")):
+        assert name not in vars(target), name  # the wrappers are gone
+    assert "update" not in vars(agent)
 
 
 def test_the_sb3_levers_put_torch_back() -> None:
