@@ -20,6 +20,8 @@ new; a speed-up below 1 is the adopted path being faster:
 
 - ``torch_act``: the greedy action through torch (the old path, ``inference_mode``);
 - ``keep_denormals``: the update without flushing denormals (the old path);
+- ``torch_rmsprop``: torch's own RMSprop step instead of :mod:`baselines.common.rmsprop`'s
+  (the old path; the same bits, a slower square root of the zeros among the square averages);
 - ``no_onednn``: ``torch.backends.mkldnn.flags(enabled=False)``: torch's native
   im2col + GEMM convolution instead of oneDNN's (other summation order);
 - ``channels_last``: both networks in ``torch.channels_last`` memory format.
@@ -90,6 +92,19 @@ def _keep_denormals(learner: FlatDQNCatch) -> Iterator[None]:
 
 
 @contextmanager
+def _torch_rmsprop(learner: FlatDQNCatch) -> Iterator[None]:
+    optimizer = learner.agent.optimizer
+    ours = type(optimizer)
+    # baselines.common.rmsprop.RMSprop only overrides step(): the same object, state and
+    # settings, stepped by torch's own code
+    optimizer.__class__ = torch.optim.RMSprop
+    try:
+        yield
+    finally:
+        optimizer.__class__ = ours
+
+
+@contextmanager
 def _no_onednn(learner: FlatDQNCatch) -> Iterator[None]:
     with torch.backends.mkldnn.flags(enabled=False):
         yield
@@ -110,6 +125,7 @@ def _channels_last(learner: FlatDQNCatch) -> Iterator[None]:
 LEVERS: dict[str, Callable[[FlatDQNCatch], Any]] = {
     "torch_act": _torch_act,
     "keep_denormals": _keep_denormals,
+    "torch_rmsprop": _torch_rmsprop,
     "no_onednn": _no_onednn,
     "channels_last": _channels_last,
 }

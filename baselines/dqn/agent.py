@@ -35,6 +35,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from baselines.common.exploration import LinearSchedule
+from baselines.common.rmsprop import RMSprop
 from baselines.dqn.denormals import flushed_denormals
 from baselines.dqn.numpy_forward import numpy_q_function
 from baselines.dqn.paper_table import CATCH, PaperDQNSettings
@@ -240,7 +241,7 @@ class DQNAgent:
         self.device = torch.device(config.device)
         self.online = network.to(self.device)
         self.target = copy.deepcopy(self.online).requires_grad_(False)
-        self.optimizer = torch.optim.RMSprop(
+        self.optimizer = RMSprop(  # torch's, bit for bit, without its slow square roots of zeros
             self.online.parameters(),
             lr=config.learning_rate,
             alpha=config.rms_alpha,

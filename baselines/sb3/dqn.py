@@ -64,6 +64,7 @@ from baselines.common.checkpoint import CheckpointError, load_checkpoint, save_c
 from baselines.common.evaluation import EVAL_EPSILON, evaluate_flat
 from baselines.common.exploration import LinearSchedule
 from baselines.common.learner import EvalResult, Learner
+from baselines.common.rmsprop import RMSprop
 from baselines.common.seeding import SeedStreams, default_eval_seed_base, evaluation_generator, evaluation_seed
 from baselines.dqn.paper_table import BY_ENV, CATCH, PAC_BOY, PaperDQNSettings
 from baselines.sb3.extractors import paper_policy_kwargs
@@ -284,7 +285,7 @@ class SB3DQNLearner(Learner):
             gradient_steps=1,
             target_update_interval=cfg.target_update,
             max_grad_norm=cfg.max_grad_norm,
-            policy_kwargs=paper_policy_kwargs(optimizer_class=torch.optim.RMSprop, optimizer_kwargs=optimizer),
+            policy_kwargs=paper_policy_kwargs(optimizer_class=RMSprop, optimizer_kwargs=optimizer),
             # the learner's seed itself, not a SeedStreams child: SB3 seeds every stream it
             # uses (global python / numpy / torch, action space, env) from this one int, so
             # our run is SB3's run for this seed

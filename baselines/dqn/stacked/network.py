@@ -47,6 +47,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from baselines.common.rmsprop import sqrt_floor
 from baselines.dqn.networks import PaperQNetwork
 
 ALIGN = 64
@@ -304,9 +305,9 @@ class FlatRMSprop:
 
     The same ops in the same order as torch's ``foreach`` implementation, so the result is
     bit for bit torch's (tested), with one exception that changes no bit: the square
-    average is clamped below at a tiny value before the square root. Square averages decay
-    by ``alpha`` per step into the denormal range, where ``sqrt`` is some 30x slower on
-    this CPU; below the clamp, ``sqrt(v) + eps`` rounds to ``eps`` in float32 either way.
+    average is clamped below at :func:`baselines.common.rmsprop.sqrt_floor` before the
+    square root, as :class:`baselines.common.rmsprop.RMSprop` does (torch's CPU ``sqrt`` is
+    slow on the zeros and denormals that square averages decay into).
 
     Args:
         params: ``float32[S, P]``, updated in place.
@@ -319,8 +320,7 @@ class FlatRMSprop:
         self.square_avg = torch.zeros_like(params)
         self.momentum_buffer = torch.zeros_like(params) if self.momentum > 0 else None
         self.step_count = 0
-        spacing = float(np.spacing(np.float32(self.eps))) if self.eps > 0 else 0.0
-        self.floor = (spacing / 4) ** 2
+        self.floor = sqrt_floor(self.eps)
         """Square averages below this give ``sqrt + eps == eps`` in float32."""
 
     def step(self, grad: torch.Tensor) -> None:
