@@ -31,9 +31,12 @@ def _torch_q(network: nn.Module, obs: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("shape", SHAPES)
 @pytest.mark.parametrize("batch", [1, 5])
-def test_the_numpy_conv_net_equals_torch_and_follows_the_live_weights(shape: tuple[int, int, int], batch: int) -> None:
+@pytest.mark.parametrize("layout", [torch.contiguous_format, torch.channels_last])  # the agents' layout on the CPU
+def test_the_numpy_conv_net_equals_torch_and_follows_the_live_weights(
+    shape: tuple[int, int, int], batch: int, layout: torch.memory_format
+) -> None:
     torch.manual_seed(shape[-1])
-    network = PaperQNetwork(shape, 4)
+    network = PaperQNetwork(shape, 4).to(memory_format=layout)
     forward = numpy_q_function(network)
     assert forward is not None
     rng = np.random.default_rng(batch)
@@ -74,6 +77,19 @@ def test_the_numpy_low_agent_net_equals_torch() -> None:
 def test_other_networks_act_through_torch() -> None:
     assert numpy_q_function(nn.Sequential(nn.Flatten(), nn.Linear(4, 2))) is None
     assert numpy_q_function(PaperQNetwork((1, 24, 24), 3).double()) is None
+    odd = PaperQNetwork((3, 11, 11), 3)  # a conv weight neither contiguous nor channels-last
+    odd.trunk.convs[2].weight.data = odd.trunk.convs[2].weight.data.transpose(2, 3).contiguous().transpose(2, 3)
+    assert numpy_q_function(odd) is None
+
+
+def test_the_agent_keeps_conv_weights_channels_last_on_the_cpu_and_acts_through_numpy() -> None:
+    agent = DQNAgent(PaperQNetwork((1, 84, 84), 3), 3, (1, 84, 84), DQNConfig(), np.random.default_rng(0))
+    for network in (agent.online, agent.target):
+        conv = network.trunk.convs[2]
+        assert conv.weight.is_contiguous(memory_format=torch.channels_last) and not conv.weight.is_contiguous()
+    assert agent._numpy_q is not None
+    obs = (np.random.default_rng(1).random((2, 1, 84, 84)) < 0.1).astype(np.uint8)
+    np.testing.assert_array_equal(agent.greedy(obs), _torch_q(agent.online, obs).argmax(axis=1))
     agent = DQNAgent(
         nn.Sequential(nn.Flatten(), nn.Linear(4, 2)), 2, (4,), DQNConfig(), np.random.default_rng(0), np.float32
     )

@@ -240,6 +240,12 @@ class DQNAgent:
         self.num_actions = int(num_actions)
         self.device = torch.device(config.device)
         self.online = network.to(self.device)
+        if self.device.type == "cpu":
+            # conv weights channels-last: oneDNN's kernels for that layout take an update of the
+            # Catch 84 net from 14.9 to 11.6 ms (its first conv's weight gradient 6x faster:
+            # docs/speed.md, "The update, profiled"); other summation orders, learning checked
+            # in docs/results/dqn_channels_last_agreement.md. A no-op for networks without convs.
+            self.online.to(memory_format=torch.channels_last)
         self.target = copy.deepcopy(self.online).requires_grad_(False)
         self.optimizer = RMSprop(  # torch's, bit for bit, without its slow square roots of zeros
             self.online.parameters(),

@@ -10,8 +10,9 @@ parameters (``Tensor.numpy()`` shares memory), so the optimizer's in-place steps
 ``load_state_dict`` are seen without copying anything.
 
 Convolutions are im2col by one ``np.take`` per layer: the index arrays, built once, pick
-every window of a zero-padded channels-last buffer in torch's weight order
-``(in_channel, ky, kx)``, so that a window row times the reshaped weight is the conv. The
+every window of a zero-padded channels-last buffer in the weight's own memory order
+(``(in_channel, ky, kx)`` for a contiguous weight, ``(ky, kx, in_channel)`` for a
+channels-last one), so that a window row times the weight viewed as a matrix is the conv. The
 result equals torch's up to float summation order (about 1e-6 relative), so an argmax can
 differ on a near-tie: acting through numpy changes float bits, which
 ``docs/results/dqn_fast_act_agreement.md`` checks against learning with torch's acting.
@@ -42,7 +43,10 @@ def numpy_q_function(network: nn.Module) -> QFunction | None:
     if not params or any(p.device.type != "cpu" or p.dtype != torch.float32 for p in params):
         return None
     if type(network) is PaperQNetwork:
-        return _ConvQ(network)
+        try:
+            return _ConvQ(network)
+        except ValueError:  # weights in a layout the numpy path does not read: torch acts
+            return None
     if type(network) is LowAgentNetwork:
         return _LowAgentQ(network)
     return None
@@ -51,6 +55,28 @@ def numpy_q_function(network: nn.Module) -> QFunction | None:
 def _view(param: torch.Tensor) -> np.ndarray:
     """A numpy view of a parameter's storage (no copy: later in-place updates show through)."""
     return param.detach().numpy()
+
+
+def _flat_weight(weight: torch.Tensor) -> tuple[np.ndarray, tuple[str, str, str]]:
+    """A conv weight ``[out, in, k, k]`` as a live numpy matrix ``[out, in * k * k]``, and its column order.
+
+    Columns run ``(c, ky, kx)`` for a contiguous weight, ``(ky, kx, c)`` for one in
+    ``torch.channels_last`` (the learners' layout on the CPU: ``DQNAgent``); either way the
+    matrix is a view of the parameter's memory, never a copy that training would leave stale.
+
+    Raises:
+        ValueError: a weight in neither layout.
+    """
+    view = _view(weight)
+    if weight.is_contiguous():
+        flat, order = view.reshape(len(view), -1), ("c", "ky", "kx")
+    elif weight.is_contiguous(memory_format=torch.channels_last):
+        flat, order = view.transpose(0, 2, 3, 1).reshape(len(view), -1), ("ky", "kx", "c")
+    else:
+        raise ValueError(f"a conv weight of strides {weight.stride()}: neither contiguous nor channels-last")
+    if not np.shares_memory(flat, view):
+        raise ValueError(f"a conv weight of strides {weight.stride()} does not flatten without a copy")
+    return flat, order
 
 
 class _ConvLayer:
@@ -67,11 +93,13 @@ class _ConvLayer:
         self.side = side
         self.padded_side = side + 2 * self.pad
         self.out_side = conv_output_side(conv, side)
-        self.weight = _view(conv.weight).reshape(self.out_channels, -1)  # [out, in * k * k], a view
+        self.weight, order = _flat_weight(conv.weight)  # [out, in * k * k], a view, its columns in ``order``
         self.bias = _view(conv.bias)
-        # window index (oy, ox) x weight index (c, ky, kx) -> flat index into [H_pad, W_pad, C]
-        oy, ox, c, ky, kx = np.ix_(*(np.arange(n) for n in (self.out_side, self.out_side, self.in_channels,
-                                                             self.kernel, self.kernel)))
+        # window index (oy, ox) x weight index (in the weight's column order) -> flat index into [H_pad, W_pad, C]
+        sizes = {"c": self.in_channels, "ky": self.kernel, "kx": self.kernel}
+        oy, ox, *columns = np.ix_(*(np.arange(n) for n in (self.out_side, self.out_side, *(sizes[k] for k in order))))
+        index = dict(zip(order, columns, strict=True))
+        c, ky, kx = index["c"], index["ky"], index["kx"]
         flat = ((oy * self.stride + ky) * self.padded_side + (ox * self.stride + kx)) * self.in_channels + c
         self.windows = flat.reshape(self.out_side * self.out_side, -1).astype(np.intp)
         self._buffers: dict[int, np.ndarray] = {}
