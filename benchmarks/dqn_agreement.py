@@ -160,13 +160,19 @@ def compare(old: Path, new: Path) -> dict[str, Any]:
     return out
 
 
-def write_report(result: dict[str, Any], old: Path, new: Path, md: Path, note: str = "") -> None:
-    """The Markdown report, ``note`` its last paragraph, and ``<md>.png`` (mean curves, min-max bands)."""
+DEFAULT_CHANGE = "the DQN fast paths (numpy acting, denormals flushed)"
+"""What the first check compared (``compare --change`` names another)."""
+
+
+def write_report(
+    result: dict[str, Any], old: Path, new: Path, md: Path, note: str = "", change: str = DEFAULT_CHANGE
+) -> None:
+    """The Markdown report (titled by ``change``), ``note`` its last paragraph, and ``<md>.png`` (mean curves)."""
     old_code = json.loads((old / "code.json").read_text())
     new_code = json.loads((new / "code.json").read_text())
     agree = all(row["p"] >= 0.05 for learner in result.values() for row in learner["statistics"].values())
     lines = [
-        "# Learning before and after the DQN fast paths (numpy acting, denormals flushed): Catch 24",
+        f"# Learning before and after {change}: Catch 24",
         "",
         f"Made by `benchmarks/dqn_agreement.py`. Old code: {old_code['git_commit']}; new code: "
         f"{new_code['git_commit']}; machine: {new_code['machine'].get('cpu')}, {new_code['machine'].get('cores')} "
@@ -233,7 +239,7 @@ def write_report(result: dict[str, Any], old: Path, new: Path, md: Path, note: s
 
 
 def _equal_epochs(curves: dict[str, dict[int, np.ndarray]], seed: int) -> str:
-    """"all N" or "K of N (first differs at epoch E)" for one seed's two curves."""
+    """ "all N" or "K of N (first differs at epoch E)" for one seed's two curves."""
     old, new = curves["old"].get(seed), curves["new"].get(seed)
     if old is None or new is None or len(old) != len(new):
         return "-"
@@ -279,6 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     compare_parser.add_argument("new", type=Path)
     compare_parser.add_argument("--md", type=Path, required=True)
     compare_parser.add_argument("--note", default="", help="a last paragraph for the report (how the runs were made)")
+    compare_parser.add_argument("--change", default=DEFAULT_CHANGE, help="what changed between the codes (the title)")
     args = parser.parse_args(argv)
     if args.command == "run":
         if min(args.seeds, args.epochs, args.jobs) < 1:
@@ -286,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
         run(args.out, args.seeds, args.epochs, args.jobs)
         return 0
     try:
-        write_report(compare(args.old, args.new), args.old, args.new, args.md, args.note)
+        write_report(compare(args.old, args.new), args.old, args.new, args.md, args.note, args.change)
     except (OSError, ValueError, KeyError) as error:
         parser.exit(2, f"dqn_agreement: {error}\n")
     print(args.md.read_text())

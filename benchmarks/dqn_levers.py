@@ -12,11 +12,13 @@ round-robin (off, on, off, on, ...) so that drift on the machine hits both alike
   backward, RMSprop step);
 - ``act``: us per ``agent.greedy(obs[None])`` (one observation, the acting path).
 
-Levers (each a context manager that puts the learner back as it was). Two levers of the
-first measurement (commit 5cc5992) are now the learner's own code (acting in numpy,
-denormals flushed in the update: :mod:`baselines.dqn.numpy_forward`,
-:mod:`baselines.dqn.denormals`), so their levers are the old code, measured against the
-new; a speed-up below 1 is the adopted path being faster:
+Levers (each a context manager that puts the learner back as it was). Four levers are
+now the learner's own code (acting in numpy and denormals flushed in the update since
+commit 5cc5992's measurement: :mod:`baselines.dqn.numpy_forward`,
+:mod:`baselines.dqn.denormals`; the clamped RMSprop and channels-last conv weights since
+session 12: :mod:`baselines.common.rmsprop`, :class:`baselines.dqn.agent.DQNAgent`), so
+their levers are the old code, measured against the new; a speed-up below 1 is the
+adopted path being faster:
 
 - ``torch_act``: the greedy action through torch (the old path, ``inference_mode``);
 - ``keep_denormals``: the update without flushing denormals (the old path);
@@ -24,7 +26,8 @@ new; a speed-up below 1 is the adopted path being faster:
   (the old path; the same bits, a slower square root of the zeros among the square averages);
 - ``no_onednn``: ``torch.backends.mkldnn.flags(enabled=False)``: torch's native
   im2col + GEMM convolution instead of oneDNN's (other summation order);
-- ``channels_last``: both networks in ``torch.channels_last`` memory format.
+- ``contiguous_convs``: the conv weights (and their optimizer state) in torch's default
+  contiguous layout instead of ``channels_last`` (the old path; other summation orders).
 
 **SB3's DQN-clipped on Pac-Boy** (``--sb3``; learning frequency 1, the paper's Pac-Boy
 column, epsilon at its final 0.1, learning started after 1000 steps): train steps/s of
@@ -65,6 +68,7 @@ from baselines.bench.machine import machine, versions
 from baselines.common.threads import use_one_thread
 from baselines.dqn.agent import DQNConfig
 from baselines.dqn.catch import FlatDQNCatch
+from baselines.dqn.numpy_forward import numpy_q_function
 
 STEADY = {"epsilon_initial": 0.01, "epsilon_final": 0.01, "epsilon_anneal_steps": 0, "learning_starts": 1_000}
 """Final exploration from the first step and an early learning start: the costly steady state."""
@@ -110,16 +114,26 @@ def _no_onednn(learner: FlatDQNCatch) -> Iterator[None]:
         yield
 
 
+def _set_conv_layout(agent: Any, layout: torch.memory_format) -> None:
+    """Both networks' conv weights, and the optimizer's state of them, in ``layout``; acting re-pointed."""
+    agent.online.to(memory_format=layout)
+    agent.target.to(memory_format=layout)
+    for state in agent.optimizer.state.values():
+        for key, value in state.items():
+            if isinstance(value, torch.Tensor) and value.dim() == 4:
+                state[key] = value.contiguous(memory_format=layout)
+    agent.optimizer._scratch.clear()
+    agent._numpy_q = numpy_q_function(agent.online)  # its views were of the replaced weights
+
+
 @contextmanager
-def _channels_last(learner: FlatDQNCatch) -> Iterator[None]:
+def _contiguous_convs(learner: FlatDQNCatch) -> Iterator[None]:
     agent = learner.agent
-    agent.online.to(memory_format=torch.channels_last)
-    agent.target.to(memory_format=torch.channels_last)
+    _set_conv_layout(agent, torch.contiguous_format)
     try:
         yield
     finally:
-        agent.online.to(memory_format=torch.contiguous_format)
-        agent.target.to(memory_format=torch.contiguous_format)
+        _set_conv_layout(agent, torch.channels_last)
 
 
 LEVERS: dict[str, Callable[[FlatDQNCatch], Any]] = {
@@ -127,7 +141,7 @@ LEVERS: dict[str, Callable[[FlatDQNCatch], Any]] = {
     "keep_denormals": _keep_denormals,
     "torch_rmsprop": _torch_rmsprop,
     "no_onednn": _no_onednn,
-    "channels_last": _channels_last,
+    "contiguous_convs": _contiguous_convs,
 }
 
 

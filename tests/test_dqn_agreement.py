@@ -52,8 +52,10 @@ def test_agreeing_and_disagreeing_codes(tmp_path: Path) -> None:
     _write_folder(tmp_path / "same", {"flat_dqn": _curves(rng, 0.0), "soc_dqn": _curves(rng, 0.0)}, "bbb")
     _write_folder(tmp_path / "worse", {"flat_dqn": _curves(rng, -0.5), "soc_dqn": _curves(rng, 0.0)}, "ccc")
     md = tmp_path / "same.md"
-    assert dqn_agreement.main(["compare", str(tmp_path / "old"), str(tmp_path / "same"), "--md", str(md)]) == 0
+    change = ["--change", "channels-last conv weights"]
+    assert dqn_agreement.main(["compare", str(tmp_path / "old"), str(tmp_path / "same"), "--md", str(md), *change]) == 0
     text = md.read_text()
+    assert text.startswith("# Learning before and after channels-last conv weights: Catch 24\n")
     assert "**Verdict: agree**" in text and "aaa" in text and "bbb" in text
     assert (tmp_path / "same.png").exists()
     result = dqn_agreement.compare(tmp_path / "old", tmp_path / "worse")

@@ -5,11 +5,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import dqn_levers  # noqa: E402
 
+from baselines.common.rmsprop import RMSprop  # noqa: E402
 from baselines.dqn.agent import DQNConfig  # noqa: E402
 from baselines.dqn.catch import FlatDQNCatch  # noqa: E402
 from baselines.dqn.networks import PaperQNetwork  # noqa: E402
@@ -21,16 +23,22 @@ def test_every_lever_puts_the_learner_back() -> None:
     }))  # fmt: skip
     learner.train(20)
     agent = learner.agent
-    numpy_q = agent._numpy_q
-    assert numpy_q is not None  # the adopted path: acting in numpy
+    assert agent._numpy_q is not None  # the adopted path: acting in numpy
     for name, lever in dqn_levers.LEVERS.items():
         with lever(learner):
             learner.train(4)
             agent.greedy(learner._obs[None])
-        assert agent._numpy_q is numpy_q, name
+        assert agent._numpy_q is not None, name
+        obs = learner._obs[None]
+        with torch.inference_mode():  # acting follows the live weights (a lever may have replaced them)
+            expected = agent.online(torch.from_numpy(obs)).numpy()
+        np.testing.assert_allclose(agent._numpy_q(obs), expected, rtol=1e-5, atol=1e-6)
         assert "update" not in vars(agent), name  # the method again, which flushes denormals
+        assert type(agent.optimizer) is RMSprop, name
         assert torch.backends.mkldnn.enabled, name
-        assert all(p.is_contiguous() for p in agent.online.parameters()), name
+        for network in (agent.online, agent.target):
+            for conv in (network.trunk.convs[0], network.trunk.convs[2]):
+                assert conv.weight.is_contiguous(memory_format=torch.channels_last), name
     steps = agent.steps
     parts = dqn_levers.profile_step(learner, 8)  # learning started: two of the 8 steps update (train_freq 4)
     assert set(parts) == {"act", "env_step", "observe_store", "updates"} and all(v > 0 for v in parts.values())
