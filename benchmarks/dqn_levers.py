@@ -32,7 +32,9 @@ adopted path being faster:
 **SB3's DQN-clipped on Pac-Boy** (``--sb3``; learning frequency 1, the paper's Pac-Boy
 column, epsilon at its final 0.1, learning started after 1000 steps): train steps/s of
 SB3's own loop under the settings SB3 allows without changing its algorithm: 2 torch
-threads instead of 1, ``flush_denormal``, ``no_onednn``. (``optimize_memory_usage`` is not
+threads instead of 1, ``flush_denormal``, ``no_onednn``, and ``torch_rmsprop`` (torch's own
+RMSprop step instead of the bit-identical :mod:`baselines.common.rmsprop` one that our SB3
+learners pass as SB3's ``optimizer_class``). (``optimize_memory_usage`` is not
 among them: SB3 refuses it with ``handle_timeout_termination``, and without that a
 truncated Pac-Boy episode, at 300 steps, would be learned as a termination: another
 algorithm.)
@@ -97,7 +99,12 @@ def _keep_denormals(learner: FlatDQNCatch) -> Iterator[None]:
 
 @contextmanager
 def _torch_rmsprop(learner: FlatDQNCatch) -> Iterator[None]:
-    optimizer = learner.agent.optimizer
+    with _torch_rmsprop_step(learner.agent.optimizer):
+        yield
+
+
+@contextmanager
+def _torch_rmsprop_step(optimizer: torch.optim.Optimizer) -> Iterator[None]:
     ours = type(optimizer)
     # baselines.common.rmsprop.RMSprop only overrides step(): the same object, state and
     # settings, stepped by torch's own code
@@ -164,10 +171,17 @@ def _flush_denormal(learner: Any) -> Iterator[None]:
         torch.set_flush_denormal(False)
 
 
+@contextmanager
+def _sb3_torch_rmsprop(learner: Any) -> Iterator[None]:
+    with _torch_rmsprop_step(learner.model.policy.optimizer):
+        yield
+
+
 SB3_LEVERS: dict[str, Callable[[Any], Any]] = {
     "two_threads": _two_threads,
     "flush_denormal": _flush_denormal,
     "no_onednn": _no_onednn,
+    "torch_rmsprop": _sb3_torch_rmsprop,
 }
 SB3_STEADY = {"epsilon_initial": 0.1, "epsilon_final": 0.1, "epsilon_anneal_steps": 1, "learning_starts": 1_000}
 """SB3 DQN-clipped on Pac-Boy at its steady state (the paper's final epsilon 0.1)."""

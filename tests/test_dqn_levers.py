@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import torch
@@ -50,11 +51,15 @@ def test_every_lever_puts_the_learner_back() -> None:
 
 def test_the_sb3_levers_put_torch_back() -> None:
     threads = torch.get_num_threads()
+    optimizer = RMSprop([torch.nn.Parameter(torch.zeros(3))])
+    learner = SimpleNamespace(model=SimpleNamespace(policy=SimpleNamespace(optimizer=optimizer)))
     for name, lever in dqn_levers.SB3_LEVERS.items():
-        with lever(None):
-            pass
+        with lever(learner):
+            if name == "torch_rmsprop":
+                assert type(optimizer) is torch.optim.RMSprop  # torch's own step while on
         assert torch.get_num_threads() == threads, name
         assert torch.backends.mkldnn.enabled, name
+        assert type(optimizer) is RMSprop, name
 
 
 def test_the_update_floor_counts_the_updates_multiply_adds() -> None:
