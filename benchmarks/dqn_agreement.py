@@ -239,7 +239,7 @@ def write_report(
 
 
 def _equal_epochs(curves: dict[str, dict[int, np.ndarray]], seed: int) -> str:
-    """ "all N" or "K of N (first differs at epoch E)" for one seed's two curves."""
+    """One seed's two curves compared: "all N", or "K of N (first differs at epoch E)"."""
     old, new = curves["old"].get(seed), curves["new"].get(seed)
     if old is None or new is None or len(old) != len(new):
         return "-"
