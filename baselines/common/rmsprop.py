@@ -126,9 +126,9 @@ def _clamped_step(
     torch._foreach_add_(steps, torch.tensor(1.0), alpha=1.0)
     torch._foreach_mul_(square_avgs, alpha)
     torch._foreach_addcmul_(square_avgs, grads, grads, value=1 - alpha)
-    avg = scratch  # the state stays unclamped
-    torch._foreach_copy_(avg, square_avgs)
-    torch._foreach_clamp_min_(avg, sqrt_floor(eps))
+    avg, floor = scratch, sqrt_floor(eps)  # the state stays unclamped
+    for out, square_avg in zip(avg, square_avgs, strict=True):  # one pass each (a foreach copy + clamp: two)
+        torch.clamp_min(square_avg, floor, out=out)
     torch._foreach_sqrt_(avg)
     torch._foreach_add_(avg, eps)
     if momentum > 0:
