@@ -90,7 +90,9 @@ class RMSprop(torch.optim.RMSprop):
         """Buffers like ``square_avgs`` for the step's ``sqrt(v) + eps``, kept between steps (not in the state).
 
         A fresh tensor per step costs more than its arithmetic: Catch 84's dense layer is
-        2.6 MB, which the allocator maps anew each time, about 650 page faults (1.5 ms).
+        2.6 MB, which the allocator maps anew each time. Measured in an update profile: the
+        clamp into a fresh tensor 1.7 ms, against 0.1 ms into a kept one; the update's page
+        faults went from about 146 to 0.
         """
         scratch = self._scratch.get(group_index)
         matches = scratch is not None and len(scratch) == len(square_avgs)
