@@ -242,7 +242,7 @@ class DQNAgent:
         self.online = network.to(self.device)
         if self.device.type == "cpu":
             # conv weights channels-last: oneDNN's kernels for that layout take an update of the
-            # Catch 84 net from 14.9 to 11.6 ms (its first conv's weight gradient 6x faster:
+            # Catch 84 net from 19.9 to 13.2 ms (its first conv's weight gradient 6x faster:
             # docs/speed.md, "The update, profiled"); other summation orders, learning checked
             # in docs/results/dqn_channels_last_agreement.md. A no-op for networks without convs.
             self.online.to(memory_format=torch.channels_last)

@@ -57,8 +57,8 @@ def _view(param: torch.Tensor) -> np.ndarray:
     return param.detach().numpy()
 
 
-def _flat_weight(weight: torch.Tensor) -> tuple[np.ndarray, tuple[str, str, str]]:
-    """A conv weight ``[out, in, k, k]`` as a live numpy matrix ``[out, in * k * k]``, and its column order.
+def _flat_weight(weight: torch.Tensor) -> tuple[np.ndarray, bool]:
+    """A conv weight ``[out, in, k, k]`` as a live numpy matrix ``[out, in * k * k]``, and whether it is channels-last.
 
     Columns run ``(c, ky, kx)`` for a contiguous weight, ``(ky, kx, c)`` for one in
     ``torch.channels_last`` (the learners' layout on the CPU: ``DQNAgent``); either way the
@@ -69,14 +69,14 @@ def _flat_weight(weight: torch.Tensor) -> tuple[np.ndarray, tuple[str, str, str]
     """
     view = _view(weight)
     if weight.is_contiguous():
-        flat, order = view.reshape(len(view), -1), ("c", "ky", "kx")
+        flat, channels_last = view.reshape(len(view), -1), False
     elif weight.is_contiguous(memory_format=torch.channels_last):
-        flat, order = view.transpose(0, 2, 3, 1).reshape(len(view), -1), ("ky", "kx", "c")
+        flat, channels_last = view.transpose(0, 2, 3, 1).reshape(len(view), -1), True
     else:
         raise ValueError(f"a conv weight of strides {weight.stride()}: neither contiguous nor channels-last")
     if not np.shares_memory(flat, view):
         raise ValueError(f"a conv weight of strides {weight.stride()} does not flatten without a copy")
-    return flat, order
+    return flat, channels_last
 
 
 class _ConvLayer:
@@ -93,14 +93,14 @@ class _ConvLayer:
         self.side = side
         self.padded_side = side + 2 * self.pad
         self.out_side = conv_output_side(conv, side)
-        self.weight, order = _flat_weight(conv.weight)  # [out, in * k * k], a view, its columns in ``order``
+        self.weight, channels_last = _flat_weight(conv.weight)  # [out, in * k * k], a view
         self.bias = _view(conv.bias)
-        # window index (oy, ox) x weight index (in the weight's column order) -> flat index into [H_pad, W_pad, C]
-        sizes = {"c": self.in_channels, "ky": self.kernel, "kx": self.kernel}
-        oy, ox, *columns = np.ix_(*(np.arange(n) for n in (self.out_side, self.out_side, *(sizes[k] for k in order))))
-        index = dict(zip(order, columns, strict=True))
-        c, ky, kx = index["c"], index["ky"], index["kx"]
+        # window index (oy, ox) x weight index (c, ky, kx) -> flat index into [H_pad, W_pad, C]
+        oy, ox, c, ky, kx = np.ix_(*(np.arange(n) for n in (self.out_side, self.out_side, self.in_channels,
+                                                             self.kernel, self.kernel)))
         flat = ((oy * self.stride + ky) * self.padded_side + (ox * self.stride + kx)) * self.in_channels + c
+        if channels_last:  # the weight's columns run (ky, kx, c)
+            flat = flat.transpose(0, 1, 3, 4, 2)
         self.windows = flat.reshape(self.out_side * self.out_side, -1).astype(np.intp)
         self._buffers: dict[int, np.ndarray] = {}
 
