@@ -23,7 +23,7 @@ def _rows(folder: Path) -> list[dict[str, str]]:
 def finished(tmp_path: Path) -> tuple[Path, Path, list[dict[str, str]]]:
     """A finished smoke run, made to look interrupted after its last epoch (done marker removed)."""
     out = tmp_path / "out"
-    run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke"), progress=False)
+    run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke", checkpoint_every=0), progress=False)
     folder = results.run_dir(out, METHOD, 0)
     reference = _rows(folder)
     assert len(reference) == 2 and sorted(p.name for p in folder.glob("checkpoint_*")) == [
@@ -32,6 +32,102 @@ def finished(tmp_path: Path) -> tuple[Path, Path, list[dict[str, str]]]:
     ], "the runner keeps the last two checkpoints"
     (folder / results.DONE_FILE).unlink()
     return out, folder, reference
+
+
+def _learner_class():
+    from baselines.bench.experiments import EXPERIMENTS
+    from baselines.bench.registry import learner_class
+
+    return learner_class(next(m for m in EXPERIMENTS[EXPERIMENT].methods if m.name == METHOD).learner)
+
+
+def _fail_save_number(monkeypatch: pytest.MonkeyPatch, number: int) -> None:
+    """Make the ``number``-th checkpoint save of the learner class raise, as a kill would stop it."""
+    cls, calls = _learner_class(), []
+    real_save = cls.save
+
+    def save(self, path):
+        calls.append(path)
+        if len(calls) == number:
+            raise KeyboardInterrupt("killed while saving")
+        return real_save(self, path)
+
+    monkeypatch.setattr(cls, "save", save)
+
+
+def test_by_default_a_short_run_checkpoints_after_its_last_epoch_only(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke"), progress=False)  # 2 epochs, well under 60 s
+    folder = results.run_dir(out, METHOD, 0)
+    assert results.checkpoint_epochs(folder) == [2] and (folder / results.DONE_FILE).exists()
+    assert len(_rows(folder)) == 2 and len(results.read_csv(out / "results.csv")) == 2
+
+
+def test_rows_after_the_last_checkpoint_are_run_again_on_resume(tmp_path, monkeypatch, capsys):
+    """Killed after writing epoch 2's row but before its checkpoint: resumes after epoch 1, same rows."""
+    reference_out = tmp_path / "reference"
+    run_pair(reference_out, Pair(EXPERIMENT, METHOD, 0, "smoke", checkpoint_every=0), progress=False)
+    reference = _rows(results.run_dir(reference_out, METHOD, 0))
+    out = tmp_path / "out"
+    with monkeypatch.context() as patch:
+        _fail_save_number(patch, 2)
+        with pytest.raises(KeyboardInterrupt):
+            run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke", checkpoint_every=0), progress=False)
+    folder = results.run_dir(out, METHOD, 0)
+    assert len(_rows(folder)) == 2 and results.checkpoint_epochs(folder) == [1]
+    assert not (folder / results.DONE_FILE).exists()
+    run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke", checkpoint_every=0), progress=False)
+    assert "resumes from its checkpoint after epoch 1 of 2 (epochs 2-2 run again)" in capsys.readouterr().err
+    assert _rows(folder) == reference and (folder / results.DONE_FILE).exists()
+    segments = results.read_run_config(folder)["segments"]
+    assert [s["first_epoch"] for s in segments] == [0, 1]
+
+
+def test_a_run_killed_before_its_first_checkpoint_starts_again(tmp_path, monkeypatch, capsys):
+    reference_out = tmp_path / "reference"
+    run_pair(reference_out, Pair(EXPERIMENT, METHOD, 0, "smoke"), progress=False)
+    reference = _rows(results.run_dir(reference_out, METHOD, 0))
+    out = tmp_path / "out"
+    with monkeypatch.context() as patch:
+        _fail_save_number(patch, 1)  # an hour-long interval: the first save is the last epoch's
+        with pytest.raises(KeyboardInterrupt):
+            run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke", checkpoint_every=3600), progress=False)
+    folder = results.run_dir(out, METHOD, 0)
+    assert len(_rows(folder)) == 2 and results.checkpoint_epochs(folder) == []
+    run_pair(out, Pair(EXPERIMENT, METHOD, 0, "smoke"), progress=False)
+    assert "has no readable checkpoint for its 2 epochs; restarting it" in capsys.readouterr().err
+    assert _rows(folder) == reference
+
+
+def test_checkpoint_schedule_saves_after_the_interval_and_at_the_end() -> None:
+    from baselines.bench.runner import CheckpointSchedule
+
+    now = [100.0]
+    schedule = CheckpointSchedule(60, last_epoch=10, clock=lambda: now[0])
+    due = []
+    for epoch in range(1, 11):
+        now[0] += 25.0  # 25 s epochs
+        if schedule.due(epoch):
+            due.append(epoch)
+            now[0] += 1.0  # the save itself
+            schedule.saved()
+    # 75 s after the start at epoch 3; then 26+25+25 = 76 s later at epoch 6, 9; the last epoch always
+    assert due == [3, 6, 9, 10]
+    every_epoch = CheckpointSchedule(0, last_epoch=3, clock=lambda: 0.0)
+    assert all(every_epoch.due(n) for n in (1, 2, 3))
+    for bad in (-1, float("nan"), "60", True):
+        with pytest.raises(ValueError, match="checkpoint_every must be a number of seconds >= 0"):
+            CheckpointSchedule(bad, last_epoch=3)
+
+
+def test_a_bad_checkpoint_interval_is_refused_before_anything_is_written(tmp_path: Path) -> None:
+    from baselines.bench import runner
+
+    with pytest.raises(ValueError, match="checkpoint_every must be a number of seconds >= 0, got -5"):
+        runner.run_experiment(
+            "fruit1", tmp_path / "refused", budget="smoke", seeds=1, progress=False, checkpoint_every=-5
+        )
+    assert not (tmp_path / "refused").exists()
 
 
 def _truncate(path: Path) -> None:
@@ -205,3 +301,15 @@ def test_the_long_budget_is_declared_where_the_paper_budget_is_out_of_reach(tmp_
     assert "catch24 has no 'long' budget" in capsys.readouterr().err
     assert main(["list"]) == 0
     assert "   long: 25 epochs x (20000 train + 10000 eval) steps, 3 seeds" in capsys.readouterr().out
+
+
+def test_the_cli_passes_the_checkpoint_interval_and_refuses_a_negative_one(tmp_path, capsys):
+    from baselines.bench.cli import main
+
+    assert main(["run", "fruit1", "--budget", "smoke", "--out", str(tmp_path / "bad"), "--checkpoint-every", "-1"]) == 2
+    assert "checkpoint_every must be a number of seconds >= 0, got -1.0" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+    out = tmp_path / "every"
+    args = ["run", "fruit1", "--budget", "smoke", "--out", str(out), "--only", METHOD, "--no-progress"]
+    assert main([*args, "--checkpoint-every", "0"]) == 0
+    assert results.checkpoint_epochs(results.run_dir(out, METHOD, 0)) == [2, 1]  # one after every epoch

@@ -49,7 +49,7 @@ def test_every_state_of_a_run_is_told_apart(tmp_path: Path) -> None:
     _config(folder, seeds=3)
     _run(folder, "soc", 0, [2.0] * 800, done=True)
     _run(folder, "flat", 0, [3.0] * 10, checkpoints=(9, 10))  # resumes after epoch 10
-    _run(folder, "soc", 1, [2.0] * 10, checkpoints=(9,))  # newest checkpoint lost: resumes after 9
+    _run(folder, "soc", 1, [2.0] * 10, checkpoints=(4, 6))  # rows past its last checkpoint: resumes after 6
     _run(folder, "flat", 1, [3.0] * 10)  # committed rows, no checkpoint: starts again
     _run(folder, "soc", 2, [2.0] * 4, checkpoints=(4,), error=True)
     pairs = _by_pair(folder_status(folder))
@@ -57,7 +57,7 @@ def test_every_state_of_a_run_is_told_apart(tmp_path: Path) -> None:
         "done", "partial", "partial", "restarts", "failed", "missing"
     ]  # fmt: skip
     assert [pairs[k].resume_epoch for k in [("flat", 0), ("soc", 1), ("flat", 1), ("soc", 2), ("flat", 2)]] == [
-        10, 9, 0, 4, 0
+        10, 6, 0, 4, 0
     ]  # fmt: skip
     assert pairs["soc", 0].remaining_s == 0.0
 

@@ -28,7 +28,15 @@ from baselines.bench.experiments import (
     with_methods,
 )
 from baselines.bench.report import read_folder, results_table, summary_table, update_table, write_report
-from baselines.bench.runner import BACKENDS, BUDGETS, DEVICES, RunsFailed, get_experiment, run_experiment
+from baselines.bench.runner import (
+    BACKENDS,
+    BUDGETS,
+    CHECKPOINT_EVERY_S,
+    DEVICES,
+    RunsFailed,
+    get_experiment,
+    run_experiment,
+)
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -85,6 +93,7 @@ def _run(args: argparse.Namespace) -> int:
         ray_address=args.ray_address,
         progress=not args.no_progress,
         allow_dirty=args.allow_dirty,
+        checkpoint_every=args.checkpoint_every,
     )
     try:
         figure = _plot(out)
@@ -162,6 +171,14 @@ def _main(argv: list[str] | None) -> int:
     run.add_argument("--backend", choices=BACKENDS, default="local")
     run.add_argument("--ray-address", default=None, help="ray.init(address=...) for --backend ray")
     run.add_argument("--no-progress", action="store_true", help="no progress bars")
+    run.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=CHECKPOINT_EVERY_S,
+        metavar="SECONDS",
+        help=f"least seconds between a run's checkpoints (default {CHECKPOINT_EVERY_S:g}; 0: after every epoch); "
+        "a killed run loses at most this much work",
+    )
     run.add_argument(
         "--allow-dirty", action="store_true", help="run the long or paper budget from an uncommitted checkout"
     )

@@ -133,6 +133,16 @@ def checkpoint_path(run: Path, epochs_done: int) -> Path:
     return run / f"checkpoint_{epochs_done}.ckpt"
 
 
+def checkpoint_epochs(run: Path) -> list[int]:
+    """The epoch counts of the checkpoints in a run folder, newest first (other files are ignored)."""
+    epochs = []
+    for path in run.glob("checkpoint_*.ckpt"):
+        number = path.name[len("checkpoint_") : -len(".ckpt")]
+        if number.isdigit():  # not an atomic writer's temporary file, not a stray name
+            epochs.append(int(number))
+    return sorted(epochs, reverse=True)
+
+
 def run_dir(out: Path, method: str, seed: int) -> Path:
     """Where the (method, seed) pair keeps its rows and checkpoints."""
     safe = "".join(ch if ch.isalnum() or ch in "._=-" else "_" for ch in method)

@@ -3,21 +3,27 @@
 Layout of an output folder::
 
     DIR/config.json                   resolved configuration, versions, git commit, machine
-    DIR/results.csv                   every row of every run (merged after each epoch)
+    DIR/results.csv                   every row of every run (merged at each checkpoint and at the end)
     DIR/runs/<method>/seed_<k>/rows.csv           that run's rows
-    DIR/runs/<method>/seed_<k>/checkpoint_<n>.ckpt the learner after n epochs (the last two n)
+    DIR/runs/<method>/seed_<k>/checkpoint_<n>.ckpt the learner after n epochs (the last two saved)
     DIR/runs/<method>/seed_<k>/run.json            where it ran: one segment per process (commit, machine, epochs)
     DIR/runs/<method>/seed_<k>/done                the run finished
     DIR/runs/<method>/seed_<k>/error.txt           the traceback of a run that raised (removed on retry)
 
-After each epoch a run saves ``checkpoint_<n+1>`` (atomically), then rewrites its
-``rows.csv`` with n + 1 rows (atomically), then deletes ``checkpoint_<n-1>``, keeping the
-last two. A run killed at any moment therefore has, for its ``rows.csv`` of n rows, the
-matching ``checkpoint_<n>``: resuming loads it and loses at most the epoch in progress.
-If that checkpoint is unreadable (truncated, corrupted: a
-:class:`~baselines.common.checkpoint.CheckpointError`), the run says so in one line and
-resumes from ``checkpoint_<n-1>``, dropping its last row; with neither, it restarts from
-epoch 0. Checkpoints load without running code from the file
+After each epoch a run rewrites its ``rows.csv`` (atomically). It saves a checkpoint
+``checkpoint_<n>`` (atomically; then deletes all but the last two) after its last epoch and
+after any epoch that ends ``checkpoint_every`` seconds or more after its previous checkpoint
+(:data:`CHECKPOINT_EVERY_S`, 60 s, by default; 0: after every epoch). Why not after every
+epoch: a Catch 84 learner's checkpoint holds its replay buffer, 147 MB, and took 0.3-0.5 s to
+write on the 2-core AMD EPYC VM against epochs of about 4 s; the Catch 24 runs of the
+paper-budget campaign spent 4-8 % of their time outside their epochs. A run killed at any
+moment therefore has, for its ``rows.csv`` of n rows, a checkpoint ``checkpoint_<m>`` with
+m <= n: resuming loads the newest such one, drops the rows after it and runs those epochs
+again (the same rows: training is deterministic), losing at most ``checkpoint_every``
+seconds and the epoch in progress. If that checkpoint is unreadable (truncated, corrupted:
+a :class:`~baselines.common.checkpoint.CheckpointError`), the run says so in one line and
+resumes from the one before it; with neither, it restarts from epoch 0. Checkpoints load
+without running code from the file
 (:mod:`baselines.common.checkpoint`), so resuming a folder someone shared is safe. Runs
 with a ``done`` marker are skipped.
 
@@ -38,6 +44,7 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -65,6 +72,8 @@ BUDGETS = ("smoke", "quick", "long", "paper")
 """Budget names, shortest first; an experiment declares ``long`` only where its paper budget is out of reach."""
 DOCS_BUDGETS = ("long", "paper")
 """Budgets whose results are meant for ``docs/``: they refuse a checkout with uncommitted changes."""
+CHECKPOINT_EVERY_S = 60.0
+"""Default least seconds between a run's checkpoints (the last epoch's is always saved)."""
 BACKENDS = ("local", "ray")
 DEVICES = ("cpu", "cuda")
 
@@ -80,6 +89,8 @@ class Pair:
     device: str = "cpu"
     definition: Method | None = None
     """The method itself (for methods added on the command line); None: the experiment's ``method``."""
+    checkpoint_every: float = CHECKPOINT_EVERY_S
+    """Least seconds between the run's checkpoints (0: one after every epoch); see the module docs."""
 
 
 def get_experiment(name: str) -> Experiment:
@@ -105,27 +116,66 @@ class RunsFailed(RuntimeError):
 
 
 def _resume(folder: Path, learner: str, done: int) -> tuple[Learner | None, int]:
-    """The learner of the newest readable checkpoint among the last two, and its epoch count.
+    """The learner of the newest readable checkpoint of at most ``done`` epochs, and its epoch count.
 
-    ``done`` is the number of rows the run has written; (None, 0) when neither
-    ``checkpoint_<done>`` nor ``checkpoint_<done - 1>`` can be loaded.
+    ``done`` is the number of rows the run has written; (None, 0) when no such checkpoint
+    can be loaded.
     """
     label = folder.relative_to(folder.parent.parent)
-    for epochs in (done, done - 1):
-        path = results.checkpoint_path(folder, epochs)
-        if epochs < 1 or not path.exists():
+    for epochs in results.checkpoint_epochs(folder):
+        if epochs > done or epochs < 1:  # ahead of the rows (rows.csv replaced by hand): not this run's state
             continue
         try:
-            loaded = learner_class(learner).load(path)
+            loaded = learner_class(learner).load(results.checkpoint_path(folder, epochs))
         except CheckpointError as error:
             print(f"soc-bench: {error}", file=sys.stderr)
             continue
         if epochs < done:
-            print(f"soc-bench: {label} resumes from its checkpoint after epoch {epochs} instead", file=sys.stderr)
+            print(
+                f"soc-bench: {label} resumes from its checkpoint after epoch {epochs} of {done} "
+                f"(epochs {epochs + 1}-{done} run again)",
+                file=sys.stderr,
+            )
         return loaded, epochs
     if done:
         print(f"soc-bench: {label} has no readable checkpoint for its {done} epochs; restarting it", file=sys.stderr)
     return None, 0
+
+
+class CheckpointSchedule:
+    """When a run saves a checkpoint.
+
+    After its last epoch, and after any epoch that ends ``every_s`` seconds or more after the
+    previous checkpoint (or the schedule's start).
+
+    Args:
+        every_s: least seconds between checkpoints (0: after every epoch).
+        last_epoch: the run's epoch count at the end (its budget's epochs).
+        clock: seconds, monotonic (``time.monotonic``; a test passes its own).
+
+    Raises:
+        ValueError: ``every_s`` is negative or not a number.
+    """
+
+    def __init__(self, every_s: float, last_epoch: int, clock: Callable[[], float] = time.monotonic) -> None:
+        if isinstance(every_s, bool) or not isinstance(every_s, int | float) or not every_s >= 0:
+            raise ValueError(f"checkpoint_every must be a number of seconds >= 0, got {every_s!r}")
+        self.every_s, self.last_epoch, self.clock = float(every_s), int(last_epoch), clock
+        self.last = clock()
+
+    def due(self, epochs_done: int) -> bool:
+        """Whether to save now, with ``epochs_done`` epochs finished."""
+        return epochs_done >= self.last_epoch or self.clock() - self.last >= self.every_s
+
+    def saved(self) -> None:
+        """Start the interval to the next checkpoint (call right after saving)."""
+        self.last = self.clock()
+
+
+def _keep_last_checkpoints(folder: Path, keep: int = 2) -> None:
+    """Delete all but the ``keep`` newest checkpoints of a run folder."""
+    for epochs in results.checkpoint_epochs(folder)[keep:]:
+        results.checkpoint_path(folder, epochs).unlink(missing_ok=True)
 
 
 def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) -> list[dict[str, Any]]:
@@ -149,14 +199,18 @@ def run_pair(out: Path, pair: Pair, position: int = 0, progress: bool = True) ->
         env = experiment.env_for(method)
         learner = build_learner(method.learner, method.kwargs, pair.seed, pair.device, budget.pretrain_steps, env)
     bar = _progress(f"{pair.experiment}/{pair.method}/seed {pair.seed}", budget, done, position, progress)
+    schedule = CheckpointSchedule(pair.checkpoint_every, budget.epochs)
     for record in run_epochs(learner, budget.epochs - done, budget.train_steps, budget.eval_steps, first_epoch=done):
         row = {"experiment": pair.experiment, "method": pair.method, "seed": pair.seed, **record.as_row()}
         row.update(method.params)
-        learner.save(results.checkpoint_path(folder, record.epoch + 1))
         rows.append(row)
         results.write_csv_atomic(rows_path, rows)
-        results.checkpoint_path(folder, record.epoch - 1).unlink(missing_ok=True)  # keep the last two
-        results.merge_results(out)
+        epochs = record.epoch + 1
+        if schedule.due(epochs):
+            learner.save(results.checkpoint_path(folder, epochs))
+            _keep_last_checkpoints(folder)
+            results.merge_results(out)
+            schedule.saved()
         if bar is not None:
             bar.update(1)
             bar.set_postfix(score=f"{record.score:.3f}")
@@ -291,6 +345,7 @@ def run_experiment(
     ray_address: str | None = None,
     progress: bool = True,
     allow_dirty: bool = False,
+    checkpoint_every: float = CHECKPOINT_EVERY_S,
 ) -> list[dict[str, Any]]:
     """Run every (method, seed) pair of experiment ``name``; return the merged rows.
 
@@ -305,6 +360,9 @@ def run_experiment(
     ``docs/``: they must come from a clean commit, so a checkout with uncommitted changes
     raises ``ValueError`` unless
     ``allow_dirty`` (recorded in config.json, and said in the report).
+
+    ``checkpoint_every``: least seconds between a run's checkpoints (module docs); a run
+    killed loses at most that much work and the epoch in progress.
     """
     experiment = get_experiment(name) if isinstance(name, str) else name
     name = experiment.name
@@ -324,6 +382,7 @@ def run_experiment(
     seeds = experiment.budgets[budget].seeds if seeds is None else seeds
     if seeds < 1 or jobs < 1:
         raise ValueError(f"seeds and jobs must be >= 1, got seeds={seeds}, jobs={jobs}")
+    CheckpointSchedule(checkpoint_every, 0)  # ValueError for a bad interval, before anything is written
     out = Path(out)
     config = resolved_config(experiment, budget, seeds, device, backend)
     config["allow_dirty"] = bool(allow_dirty)
@@ -334,7 +393,8 @@ def run_experiment(
         )
     write_folder_config(out, config)
     # seed-major: a campaign stopped part-way has the same seeds for every method
-    pairs = [Pair(name, m.name, s, budget, device, m) for s in range(seeds) for m in experiment.methods]
+    every = float(checkpoint_every)
+    pairs = [Pair(name, m.name, s, budget, device, m, every) for s in range(seeds) for m in experiment.methods]
     jobs_args = [(str(out), pair, i if jobs > 1 else 0, progress) for i, pair in enumerate(pairs)]
     if backend == "ray":
         failed = _run_on_ray(jobs_args, ray_address)

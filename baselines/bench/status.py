@@ -143,8 +143,8 @@ def _run_state(folder: Path) -> tuple[str, int, int, list[float]]:
     done = len(rows)
     if (folder / results.DONE_FILE).exists():
         return "done", done, done, walls
-    # the runner resumes from checkpoint_<done>, else checkpoint_<done - 1> (runner._resume)
-    resume = next((n for n in (done, done - 1) if n >= 1 and results.checkpoint_path(folder, n).exists()), 0)
+    # the runner resumes from its newest checkpoint of at most `done` epochs (runner._resume)
+    resume = next((n for n in results.checkpoint_epochs(folder) if 1 <= n <= done), 0)
     if (folder / results.ERROR_FILE).exists():
         return "failed", done, resume, walls
     if done == 0:
