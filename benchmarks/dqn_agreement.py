@@ -70,8 +70,15 @@ def _run_one(args: tuple[str, int, int, str]) -> str:
     return str(path)
 
 
-def run(out: Path, seeds: int, epochs: int, jobs: int) -> None:
-    """Every (learner, seed) of the protocol, ``jobs`` at a time, into ``out``."""
+def run(out: Path, seeds: int, epochs: int, jobs: int, learners: tuple[str, ...] = LEARNERS) -> None:
+    """Every (learner, seed) of the protocol, ``jobs`` at a time, into ``out``.
+
+    ``learners``: a subset of :data:`LEARNERS` where a change touches only some (``compare``
+    compares the learners both folders hold).
+    """
+    unknown = sorted(set(learners) - set(LEARNERS))
+    if unknown or not learners:
+        raise ValueError(f"learners must be some of {LEARNERS}, got {list(learners)}")
     from baselines.bench.machine import git_commit, machine
 
     out.mkdir(parents=True, exist_ok=True)
@@ -79,7 +86,7 @@ def run(out: Path, seeds: int, epochs: int, jobs: int) -> None:
 
     code = {"git_commit": git_commit(), "code": str(Path(baselines.__file__).parent.parent), "machine": machine()}
     (out / "code.json").write_text(json.dumps({**code, "seeds": seeds, "epochs": epochs}, indent=2))
-    tasks = [(learner, seed, epochs, str(out)) for seed in range(seeds) for learner in LEARNERS]
+    tasks = [(learner, seed, epochs, str(out)) for seed in range(seeds) for learner in learners]
     with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
         for path in pool.map(_run_one, tasks):
             print("wrote", path, flush=True)
@@ -280,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     run_parser.add_argument("--seeds", type=int, default=5)
     run_parser.add_argument("--epochs", type=int, default=60)
     run_parser.add_argument("--jobs", type=int, default=2)
+    run_parser.add_argument("--learners", default=",".join(LEARNERS), help="comma-separated (default: both)")
     compare_parser = sub.add_parser("compare")
     compare_parser.add_argument("old", type=Path)
     compare_parser.add_argument("new", type=Path)
@@ -290,7 +298,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "run":
         if min(args.seeds, args.epochs, args.jobs) < 1:
             parser.error("--seeds, --epochs and --jobs must be >= 1")
-        run(args.out, args.seeds, args.epochs, args.jobs)
+        try:
+            run(args.out, args.seeds, args.epochs, args.jobs, tuple(n.strip() for n in args.learners.split(",")))
+        except ValueError as error:
+            parser.error(str(error))
         return 0
     try:
         write_report(compare(args.old, args.new), args.old, args.new, args.md, args.note, args.change)

@@ -39,6 +39,12 @@ among them: SB3 refuses it with ``handle_timeout_termination``, and without that
 truncated Pac-Boy episode, at 300 steps, would be learned as a termination: another
 algorithm.)
 
+**SoC on Catch 24** (``--soc``; ``soc_dqn`` at the same steady state): train steps/s and
+the low agent's update (ms) with the lever ``torch_low_update`` off and on: the low agent's
+update through torch (the old path) instead of :mod:`baselines.dqn.numpy_update` (since
+session 13; other summation order, learning checked in
+``docs/results/dqn_numpy_low_update_agreement.md``).
+
 Then the measured arithmetic floor of an update (``update_floor``: every matrix product of
 one batch-32 update, online and target forward and the online backward, timed alone in
 torch and summed; :func:`gemm_floor_ms`), and a breakdown of one training step of the
@@ -183,6 +189,20 @@ SB3_LEVERS: dict[str, Callable[[Any], Any]] = {
     "no_onednn": _no_onednn,
     "torch_rmsprop": _sb3_torch_rmsprop,
 }
+
+
+@contextmanager
+def _torch_low_update(learner: Any) -> Iterator[None]:
+    agent = learner.low
+    numpy_update, agent._numpy_update = agent._numpy_update, None  # DQNAgent._update falls back to torch
+    try:
+        yield
+    finally:
+        agent._numpy_update = numpy_update
+
+
+SOC_LEVERS: dict[str, Callable[[Any], Any]] = {"torch_low_update": _torch_low_update}
+
 SB3_STEADY = {"epsilon_initial": 0.1, "epsilon_final": 0.1, "epsilon_anneal_steps": 1, "learning_starts": 1_000}
 """SB3 DQN-clipped on Pac-Boy at its steady state (the paper's final epsilon 0.1)."""
 
@@ -240,6 +260,30 @@ def measure_sb3(repeats: int, train_steps: int) -> list[dict[str, Any]]:
                     rates[on].append(train_steps / _timed(lambda: learner.train(train_steps), 1))
         off, on = statistics.median(rates[False]), statistics.median(rates[True])
         rows.append({"lever": name, "train": {"off_steps_per_s": off, "on_steps_per_s": on, "speedup": on / off}})
+    return rows
+
+
+def measure_soc(repeats: int, train_steps: int, calls: int) -> list[dict[str, Any]]:
+    """``soc_dqn`` on Catch 24 at the steady state: train steps/s and low-agent update ms per lever."""
+    from baselines.dqn.catch import SoCDQNCatch
+
+    learner = SoCDQNCatch(seed=0, size=24, config=DQNConfig(**STEADY))
+    learner.train(STEADY["learning_starts"] + 500)
+    rows = []
+    for name, lever in SOC_LEVERS.items():
+        samples: dict[str, dict[bool, list[float]]] = {k: {False: [], True: []} for k in ("train", "low_update")}
+        for _ in range(repeats):
+            for on in (False, True):
+                with lever(learner) if on else _nothing():
+                    samples["train"][on].append(train_steps / _timed(lambda: learner.train(train_steps), 1))
+                    samples["low_update"][on].append(1e3 * _timed(learner.low.update, calls))
+        train_off, train_on = (statistics.median(samples["train"][on]) for on in (False, True))
+        update_off, update_on = (statistics.median(samples["low_update"][on]) for on in (False, True))
+        rows.append({
+            "lever": name,
+            "train": {"off_steps_per_s": train_off, "on_steps_per_s": train_on, "speedup": train_on / train_off},
+            "low_update": {"off_ms": update_off, "on_ms": update_on, "speedup": update_off / update_on},
+        })  # fmt: skip
     return rows
 
 
@@ -334,6 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profile-steps", type=int, default=2000)
     parser.add_argument("--sb3", action="store_true", help="also SB3's DQN-clipped on Pac-Boy (about a minute)")
     parser.add_argument("--sb3-steps", type=int, default=200, help="env steps per SB3 train() timing")
+    parser.add_argument("--soc", action="store_true", help="also soc_dqn on Catch 24 (its low agent's update)")
     parser.add_argument("--quick", action="store_true", help="a smoke run: tiny counts, Catch 24 only")
     parser.add_argument("--json", default=None, help="write the results here")
     args = parser.parse_args(argv)
@@ -366,6 +411,15 @@ def main(argv: list[str] | None = None) -> int:
                 f"  {row['lever']:17s} train x{row['train']['speedup']:.2f}  update x{row['update']['speedup']:.2f} "
                 f"({row['update']['off_ms']:.2f} -> {row['update']['on_ms']:.2f} ms)  act x{row['act']['speedup']:.2f} "
                 f"({row['act']['off_us']:.0f} -> {row['act']['on_us']:.0f} us)"
+            )
+    if args.soc:
+        report["soc_catch24"] = measure_soc(args.repeats, args.train_steps, args.calls)
+        for row in report["soc_catch24"]:
+            train, update = row["train"], row["low_update"]
+            print(
+                f"soc_dqn, Catch 24: {row['lever']:17s} train {train['off_steps_per_s']:.0f} -> "
+                f"{train['on_steps_per_s']:.0f} steps/s (x{train['speedup']:.2f}), low update "
+                f"{update['off_ms']:.2f} -> {update['on_ms']:.2f} ms (x{update['speedup']:.2f})"
             )
     if args.sb3:
         report["sb3_pac_boy_dqn_clipped"] = measure_sb3(args.repeats, args.sb3_steps)

@@ -76,3 +76,11 @@ def test_too_few_seeds_or_no_runs_is_a_clear_error(tmp_path: Path, capsys: pytes
         assert stop.value.code == 2
     err = capsys.readouterr().err
     assert "1 seed(s)" in err and "holds no <learner>_seed<k>.csv runs" in err
+
+
+def test_run_refuses_an_unknown_learner_before_writing(tmp_path) -> None:
+    import pytest
+
+    with pytest.raises(ValueError, match="learners must be some of"):
+        dqn_agreement.run(tmp_path / "out", seeds=1, epochs=1, jobs=1, learners=("sb3_dqn",))
+    assert not (tmp_path / "out").exists()

@@ -76,3 +76,23 @@ def test_the_update_floor_counts_the_updates_multiply_adds() -> None:
     assert round(forward / 1e6, 1) == 12.3 and round(total / 1e6, 1) == 47.7
     floor = dqn_levers.gemm_floor_ms(network, 32, repeats=1)
     assert floor["multiply_adds"] == sum(m * k * n for m, k, n in gemms) and floor["floor_ms"] > 0
+
+
+def test_the_soc_lever_puts_the_numpy_low_update_back() -> None:
+    from baselines.dqn.catch import SoCDQNCatch
+
+    learner = SoCDQNCatch(seed=0, size=24, config=DQNConfig(learning_starts=8, batch_size=4, **{
+        k: v for k, v in dqn_levers.STEADY.items() if k != "learning_starts"
+    }))  # fmt: skip
+    learner.train(20)
+    numpy_update = learner.low._numpy_update
+    assert numpy_update is not None and learner.high._numpy_update is None  # the conv net updates in torch
+    before = learner.low.online.body[0].weight.detach().clone()
+    with dqn_levers.SOC_LEVERS["torch_low_update"](learner):
+        assert learner.low._numpy_update is None
+        learner.low.update()  # torch's update of the same state
+    assert learner.low._numpy_update is numpy_update
+    assert not torch.equal(learner.low.online.body[0].weight, before)
+    rows = dqn_levers.measure_soc(repeats=1, train_steps=4, calls=1)
+    assert [row["lever"] for row in rows] == ["torch_low_update"]
+    assert rows[0]["train"]["off_steps_per_s"] > 0 and rows[0]["low_update"]["on_ms"] > 0

@@ -38,6 +38,7 @@ from baselines.common.exploration import LinearSchedule
 from baselines.common.rmsprop import RMSprop
 from baselines.dqn.denormals import flushed_denormals
 from baselines.dqn.numpy_forward import numpy_q_function
+from baselines.dqn.numpy_update import numpy_update_function
 from baselines.dqn.paper_table import CATCH, PaperDQNSettings
 
 
@@ -265,6 +266,9 @@ class DQNAgent:
         """Gradient steps taken so far."""
         self._numpy_q = numpy_q_function(self.online)
         """The online network's forward pass in numpy (None: acting goes through torch)."""
+        self._numpy_update = numpy_update_function(self.online, self.target, self.optimizer, config.huber_delta)
+        """The update in numpy, for the small dense low-agent network on the CPU (None: torch updates;
+        :mod:`baselines.dqn.numpy_update`)."""
 
     def training_epsilon(self) -> float:
         """Epsilon of the agent's schedule at its current clock (:attr:`steps`)."""
@@ -339,7 +343,9 @@ class DQNAgent:
         """One gradient step on a minibatch; returns the loss.
 
         The Huber loss between ``Q(s, a)`` and ``r + discount * max_a' Q_target(s', a')``
-        (vanilla DQN: the target network both selects and evaluates). Denormals are flushed
+        (vanilla DQN: the target network both selects and evaluates), in torch, or in numpy
+        for the Catch low agent's small dense network (:mod:`baselines.dqn.numpy_update`: the
+        same update, a fraction of torch's per-call overhead). Denormals are flushed
         to zero for the step (:mod:`baselines.dqn.denormals`: RMSprop's square averages reach
         them, and the CPU computes them slowly).
         """
@@ -348,6 +354,10 @@ class DQNAgent:
 
     def _update(self) -> float:
         batch = self.buffer.sample(self.config.batch_size, self.replay_rng)
+        if self._numpy_update is not None:
+            loss = self._numpy_update(batch)
+            self.updates += 1
+            return loss
         dev = self.device
         obs = torch.from_numpy(batch["obs"]).to(dev)
         next_obs = torch.from_numpy(batch["next_obs"]).to(dev)
