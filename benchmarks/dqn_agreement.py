@@ -70,9 +70,12 @@ def _run_one(args: tuple[str, int, int, str]) -> str:
     return str(path)
 
 
-def run(out: Path, seeds: int, epochs: int, jobs: int, learners: tuple[str, ...] = LEARNERS) -> None:
-    """Every (learner, seed) of the protocol, ``jobs`` at a time, into ``out``.
+def run(
+    out: Path, seeds: int, epochs: int, jobs: int, learners: tuple[str, ...] = LEARNERS, first_seed: int = 0
+) -> None:
+    """Every (learner, seed) of the protocol, seeds ``first_seed .. first_seed + seeds - 1``, ``jobs`` at a time.
 
+    ``first_seed``: fresh seeds for a confirmatory comparison (both sides must use the same).
     ``learners``: a subset of :data:`LEARNERS` where a change touches only some (``compare``
     compares the learners both folders hold).
     """
@@ -85,8 +88,10 @@ def run(out: Path, seeds: int, epochs: int, jobs: int, learners: tuple[str, ...]
     import baselines
 
     code = {"git_commit": git_commit(), "code": str(Path(baselines.__file__).parent.parent), "machine": machine()}
-    (out / "code.json").write_text(json.dumps({**code, "seeds": seeds, "epochs": epochs}, indent=2))
-    tasks = [(learner, seed, epochs, str(out)) for seed in range(seeds) for learner in learners]
+    record = {**code, "seeds": seeds, "first_seed": first_seed, "epochs": epochs}
+    (out / "code.json").write_text(json.dumps(record, indent=2))
+    seed_range = range(first_seed, first_seed + seeds)
+    tasks = [(learner, seed, epochs, str(out)) for seed in seed_range for learner in learners]
     with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
         for path in pool.map(_run_one, tasks):
             print("wrote", path, flush=True)
@@ -178,14 +183,15 @@ def write_report(
     old_code = json.loads((old / "code.json").read_text())
     new_code = json.loads((new / "code.json").read_text())
     agree = all(row["p"] >= 0.05 for learner in result.values() for row in learner["statistics"].values())
+    first_seed = new_code.get("first_seed", 0)  # folders from before --first-seed: seeds from 0
     lines = [
         f"# Learning before and after {change}: Catch 24",
         "",
         f"Made by `benchmarks/dqn_agreement.py`. Old code: {old_code['git_commit']}; new code: "
         f"{new_code['git_commit']}; machine: {new_code['machine'].get('cpu')}, {new_code['machine'].get('cores')} "
         f"cores. {new_code['epochs']} epochs of {TRAIN_STEPS} training then {EVAL_STEPS} greedy evaluation steps; "
-        f"seeds 0..{new_code['seeds'] - 1} on each side (the same seeds: each pair starts from the same weights "
-        "and draws, and the two part where an argmax or a flushed value first differs).",
+        f"seeds {first_seed}..{first_seed + new_code['seeds'] - 1} on each side (the same seeds: each pair "
+        "starts from the same weights and draws, and the two part where an argmax or a flushed value first differs).",
         "",
         "Per seed: `auc` = mean score over the epochs, `final` = mean over the last "
         f"{FINAL_EPOCHS}, `takeoff` = first epoch with a score above 0. p: two-sided permutation test of the "
@@ -285,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     run_parser = sub.add_parser("run")
     run_parser.add_argument("--out", type=Path, required=True)
     run_parser.add_argument("--seeds", type=int, default=5)
+    run_parser.add_argument("--first-seed", type=int, default=0, help="seeds first .. first + seeds - 1")
     run_parser.add_argument("--epochs", type=int, default=60)
     run_parser.add_argument("--jobs", type=int, default=2)
     run_parser.add_argument("--learners", default=",".join(LEARNERS), help="comma-separated (default: both)")
@@ -296,10 +303,11 @@ def main(argv: list[str] | None = None) -> int:
     compare_parser.add_argument("--change", default=DEFAULT_CHANGE, help="what changed between the codes (the title)")
     args = parser.parse_args(argv)
     if args.command == "run":
-        if min(args.seeds, args.epochs, args.jobs) < 1:
-            parser.error("--seeds, --epochs and --jobs must be >= 1")
+        if min(args.seeds, args.epochs, args.jobs) < 1 or args.first_seed < 0:
+            parser.error("--seeds, --epochs and --jobs must be >= 1, --first-seed >= 0")
         try:
-            run(args.out, args.seeds, args.epochs, args.jobs, tuple(n.strip() for n in args.learners.split(",")))
+            learners = tuple(n.strip() for n in args.learners.split(","))
+            run(args.out, args.seeds, args.epochs, args.jobs, learners, args.first_seed)
         except ValueError as error:
             parser.error(str(error))
         return 0

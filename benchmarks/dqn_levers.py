@@ -370,7 +370,7 @@ def gemm_floor_ms(network: torch.nn.Module, batch: int = 32, repeats: int = 50) 
 def main(argv: list[str] | None = None) -> int:
     """Measure the levers and print (and with ``--json`` write) the results; returns the exit status."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="24,84", help="Catch sizes, comma-separated")
+    parser.add_argument("--sizes", default="24,84", help='Catch sizes, comma-separated ("": none)')
     parser.add_argument("--only", default=None, help="levers, comma-separated (default: all)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--train-steps", type=int, default=800, help="env steps per train() timing")
@@ -391,7 +391,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown lever(s) {unknown}; known: {sorted(LEVERS)}")
     use_one_thread()
     report: dict[str, Any] = {"machine": machine(), "versions": versions(), "torch_threads": 1, "results": []}
-    for size in (int(s) for s in args.sizes.split(",")):
+    for size in (int(s) for s in args.sizes.split(",") if s.strip()):  # --sizes "": none (e.g. --soc only)
         learner = steady_learner(size)
         case: dict[str, Any] = {"size": size}
         case["update_floor"] = gemm_floor_ms(learner.agent.online, learner.agent.config.batch_size)
