@@ -98,7 +98,12 @@ def test_the_optimizer_goes_on_in_torch_after_numpy_steps_and_a_reload() -> None
         update(batch)
     saved = copy.deepcopy(ours[2].state_dict())
     ours[2].load_state_dict(saved)  # new state tensors: the update must read them, not stale views
-    for batch in batches[10:15]:
+    for batch in batches[10:13]:
+        _torch_update(*reference, batch)
+        update(batch)
+    weight = ours[0].body[0].weight
+    weight.data = weight.data.clone()  # the parameter's storage moves: the update must write the new one
+    for batch in batches[13:15]:
         _torch_update(*reference, batch)
         update(batch)
     for batch in batches[15:]:

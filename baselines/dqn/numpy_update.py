@@ -64,35 +64,53 @@ def numpy_update_function(
     return _LowAgentUpdate(online, target, optimizer, huber_delta)
 
 
-def _views(network: LowAgentNetwork) -> tuple[np.ndarray, ...]:
-    """(w1, b1, w2, b2, head weight, head bias) as numpy views of the parameters' memory."""
+def _parameters(network: LowAgentNetwork) -> list[torch.Tensor]:
+    """(w1, b1, w2, b2, head weight, head bias): the network's parameters, in ``parameters()`` order."""
     first, second = network.body[0], network.body[2]
-    tensors = (first.weight, first.bias, second.weight, second.bias, network.head.weight, network.head.bias)
-    return tuple(t.detach().numpy() for t in tensors)
+    return [first.weight, first.bias, second.weight, second.bias, network.head.weight, network.head.bias]
 
 
 class _LowAgentUpdate:
     """The update of :func:`numpy_update_function` for one agent's online / target pair."""
 
     def __init__(self, online: LowAgentNetwork, target: LowAgentNetwork, optimizer: torch.optim.RMSprop, delta: float):
-        self.online, self.target, self.optimizer = online, target, optimizer
-        self.params = list(online.parameters())  # the optimizer's order: w1, b1, w2, b2, head w, head b
+        self.optimizer = optimizer
+        self.params = _parameters(online)  # the optimizer's order (numpy_update_function checked it)
+        self.tensors = self.params + _parameters(target)
         self.box_size = online.box_size
         self.delta = float(delta)
+        self._bound: tuple[list[int], list[torch.Tensor], tuple] | None = None
 
-    def _square_averages(self) -> list[np.ndarray]:
-        """Each parameter's ``square_avg`` as a numpy view; the state made in torch's format if it is new.
+    def _views(self) -> tuple:
+        """Numpy views of the online and target parameters, the square averages and the step counters.
 
-        Read at every step rather than kept: ``optimizer.load_state_dict`` replaces the tensors.
+        Built once and kept while every tensor behind them is the same: fetching them anew
+        each step cost about 0.17 ms of a 0.55 ms update (module lookups, ``Tensor.numpy()``).
+        They are rebuilt when a parameter's storage moved (``param.data = ...``) or the
+        optimizer's state holds other tensors (``optimizer.load_state_dict`` makes new ones);
+        the old views keep their tensors alive, so a new tensor never reuses their address.
+        The optimizer's state is created in torch's format if it is new (what torch's RMSprop
+        makes at its first step with momentum 0, not centered).
         """
-        views = []
-        for param in self.params:
-            state = self.optimizer.state[param]
-            if not state:  # what torch's RMSprop creates at its first step (momentum 0, not centered)
+        states = [self.optimizer.state[param] for param in self.params]
+        if self._bound is not None:
+            pointers, state_tensors, views = self._bound
+            same = all(t.data_ptr() == pointer for t, pointer in zip(self.tensors, pointers, strict=True))
+            kept = [tensor for state in states for tensor in (state.get("step"), state.get("square_avg"))]
+            if same and all(a is b for a, b in zip(kept, state_tensors, strict=True)):
+                return views
+        for param, state in zip(self.params, states, strict=True):
+            if not state:
                 state["step"] = torch.zeros((), dtype=torch.get_default_dtype())
                 state["square_avg"] = torch.zeros_like(param, memory_format=torch.preserve_format)
-            state["step"] += 1
-            views.append(state["square_avg"].numpy())
+        state_tensors = [tensor for state in states for tensor in (state["step"], state["square_avg"])]
+        views = (
+            tuple(t.detach().numpy() for t in self.params),
+            tuple(t.detach().numpy() for t in self.tensors[len(self.params) :]),
+            tuple(state["step"].numpy() for state in states),
+            tuple(state["square_avg"].numpy() for state in states),
+        )
+        self._bound = ([t.data_ptr() for t in self.tensors], state_tensors, views)
         return views
 
     def __call__(self, batch: Batch) -> float:
@@ -104,8 +122,9 @@ class _LowAgentUpdate:
         size = len(actions)
         rows = np.arange(size)
 
+        online_params, target_params, steps, square_avgs = self._views()
         # target: r + discount * max_a' Q_target(s', a')
-        t1, tb1, t2, tb2, th, thb = _views(self.target)
+        t1, tb1, t2, tb2, th, thb = target_params
         hidden = next_obs[:, :box] @ t1.T
         hidden += tb1
         np.maximum(hidden, 0, out=hidden)
@@ -117,7 +136,7 @@ class _LowAgentUpdate:
         target = batch["rewards"] + batch["discounts"] * next_q.max(axis=1)
 
         # online forward, keeping what the backward pass needs
-        w1, b1, w2, b2, wh, bh = _views(self.online)
+        w1, b1, w2, b2, wh, bh = online_params
         pre1 = obs[:, :box] @ w1.T
         pre1 += b1
         hidden1 = np.maximum(pre1, 0)
@@ -148,7 +167,9 @@ class _LowAgentUpdate:
         group = self.optimizer.param_groups[0]
         lr, alpha, eps = np.float32(group["lr"]), np.float32(group["alpha"]), np.float32(group["eps"])
         grads = (grad_w1, grad_b1, grad_w2, grad_b2, grad_wh, grad_bh)
-        for param, grad, square_avg in zip((w1, b1, w2, b2, wh, bh), grads, self._square_averages(), strict=True):
+        for step in steps:
+            step += 1  # torch's step counter, a 0-d float tensor, in place
+        for param, grad, square_avg in zip(online_params, grads, square_avgs, strict=True):
             scratch = grad * grad  # the gradients are this step's own arrays: reused as scratch below
             scratch *= 1 - alpha
             square_avg *= alpha
