@@ -84,13 +84,18 @@ STEADY = {"epsilon_initial": 0.01, "epsilon_final": 0.01, "epsilon_anneal_steps"
 
 # -- levers ------------------------------------------------------------------------------------
 @contextmanager
-def _torch_act(learner: FlatDQNCatch) -> Iterator[None]:
-    agent = learner.agent
-    numpy_q, agent._numpy_q = agent._numpy_q, None  # DQNAgent.greedy falls back to torch
+def _numpy_path_off(agent: Any, attribute: str) -> Iterator[None]:
+    """``agent.<attribute>`` (a numpy fast path) set to None for the block: the agent falls back to torch."""
+    fast_path = getattr(agent, attribute)
+    setattr(agent, attribute, None)
     try:
         yield
     finally:
-        agent._numpy_q = numpy_q
+        setattr(agent, attribute, fast_path)
+
+
+def _torch_act(learner: FlatDQNCatch) -> Any:
+    return _numpy_path_off(learner.agent, "_numpy_q")  # DQNAgent.greedy acts through torch
 
 
 @contextmanager
@@ -191,14 +196,8 @@ SB3_LEVERS: dict[str, Callable[[Any], Any]] = {
 }
 
 
-@contextmanager
-def _torch_low_update(learner: Any) -> Iterator[None]:
-    agent = learner.low
-    numpy_update, agent._numpy_update = agent._numpy_update, None  # DQNAgent._update falls back to torch
-    try:
-        yield
-    finally:
-        agent._numpy_update = numpy_update
+def _torch_low_update(learner: Any) -> Any:
+    return _numpy_path_off(learner.low, "_numpy_update")  # DQNAgent._update updates through torch
 
 
 SOC_LEVERS: dict[str, Callable[[Any], Any]] = {"torch_low_update": _torch_low_update}

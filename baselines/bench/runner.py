@@ -142,6 +142,13 @@ def _resume(folder: Path, learner: str, done: int) -> tuple[Learner | None, int]
     return None, 0
 
 
+def checked_interval(every_s: Any) -> float:
+    """``every_s`` as float seconds between checkpoints; ValueError unless a number >= 0."""
+    if isinstance(every_s, bool) or not isinstance(every_s, int | float) or not every_s >= 0:
+        raise ValueError(f"checkpoint_every must be a number of seconds >= 0, got {every_s!r}")
+    return float(every_s)
+
+
 class CheckpointSchedule:
     """When a run saves a checkpoint.
 
@@ -158,9 +165,7 @@ class CheckpointSchedule:
     """
 
     def __init__(self, every_s: float, last_epoch: int, clock: Callable[[], float] = time.monotonic) -> None:
-        if isinstance(every_s, bool) or not isinstance(every_s, int | float) or not every_s >= 0:
-            raise ValueError(f"checkpoint_every must be a number of seconds >= 0, got {every_s!r}")
-        self.every_s, self.last_epoch, self.clock = float(every_s), int(last_epoch), clock
+        self.every_s, self.last_epoch, self.clock = checked_interval(every_s), int(last_epoch), clock
         self.last = clock()
 
     def due(self, epochs_done: int) -> bool:
@@ -382,7 +387,7 @@ def run_experiment(
     seeds = experiment.budgets[budget].seeds if seeds is None else seeds
     if seeds < 1 or jobs < 1:
         raise ValueError(f"seeds and jobs must be >= 1, got seeds={seeds}, jobs={jobs}")
-    CheckpointSchedule(checkpoint_every, 0)  # ValueError for a bad interval, before anything is written
+    every = checked_interval(checkpoint_every)  # before anything is written
     out = Path(out)
     config = resolved_config(experiment, budget, seeds, device, backend)
     config["allow_dirty"] = bool(allow_dirty)
@@ -393,7 +398,6 @@ def run_experiment(
         )
     write_folder_config(out, config)
     # seed-major: a campaign stopped part-way has the same seeds for every method
-    every = float(checkpoint_every)
     pairs = [Pair(name, m.name, s, budget, device, m, every) for s in range(seeds) for m in experiment.methods]
     jobs_args = [(str(out), pair, i if jobs > 1 else 0, progress) for i, pair in enumerate(pairs)]
     if backend == "ray":

@@ -73,7 +73,7 @@ class RMSprop(torch.optim.RMSprop):
             has_complex = self._init_group(group, params, grads, square_avgs, momentum_buffers, grad_avgs, steps)
             if not params:
                 continue
-            if _fast_step_covers(group, params, has_complex):
+            if plain_cpu_group(group, params, has_complex):
                 scratch = self._scratch_for(group_index, square_avgs)
                 _clamped_step(params, grads, square_avgs, momentum_buffers, steps, group, scratch)
                 continue
@@ -106,8 +106,13 @@ class RMSprop(torch.optim.RMSprop):
         return scratch
 
 
-def _fast_step_covers(group: dict, params: list[torch.Tensor], has_complex: bool) -> bool:
-    """Whether :func:`_clamped_step` computes what torch's step would for this parameter group."""
+def plain_cpu_group(group: dict, params: list[torch.Tensor], has_complex: bool = False) -> bool:
+    """Whether an RMSprop parameter group is plain, over CPU parameters of one dtype.
+
+    Plain: no centering, weight decay, ``maximize``, complex parameters, ``differentiable``,
+    ``capturable`` or tensor ``lr``: the groups :func:`_clamped_step` (and
+    :mod:`baselines.dqn.numpy_update`) compute as torch's step would.
+    """
     plain = not (group["centered"] or group["weight_decay"] or group["maximize"] or has_complex)
     unusual = group["differentiable"] or group["capturable"] or isinstance(group["lr"], torch.Tensor)
     same_kind = all(p.device.type == "cpu" and p.dtype == params[0].dtype for p in params)

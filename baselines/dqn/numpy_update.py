@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from baselines.common.rmsprop import plain_cpu_group
 from baselines.dqn.networks import LowAgentNetwork
 
 Batch = Mapping[str, np.ndarray]
@@ -56,10 +57,8 @@ def numpy_update_function(
     if not isinstance(optimizer, torch.optim.RMSprop) or len(optimizer.param_groups) != 1:
         return None
     group = optimizer.param_groups[0]
-    plain = not (group["momentum"] or group["centered"] or group["weight_decay"] or group["maximize"])
-    unusual = group["differentiable"] or group["capturable"] or isinstance(group["lr"], torch.Tensor)
     same = len(group["params"]) == len(params) and all(a is b for a, b in zip(group["params"], params, strict=True))
-    if not plain or unusual or not same:
+    if group["momentum"] or not plain_cpu_group(group, params) or not same:
         return None
     return _LowAgentUpdate(online, target, optimizer, huber_delta)
 
